@@ -1,0 +1,21 @@
+"""restaurant-marl: the waiting-tables planning problem as a simulator, exact beliefs and envs.
+
+One robot waiter serves N tables; each table is a small POMDP whose customers'
+satisfaction is hidden and keeps evolving while the robot is elsewhere. The
+rules are ``shared/spec/restaurant-model.md`` (M1-M15, B1-B3, E1-E2).
+"""
+
+from .actions import (NOOP, IllegalActionError, Kind, action_mask, action_name, decode_action,
+                      encode_action)
+from .belief import BeliefModel, BeliefState, BeliefStep, TableBelief, TableOutcome
+from .config import RestaurantConfig
+from .coordinator import Coordinator, StepResult
+from .table import OBS_FIELDS, STATE_FIELDS, TableModel, Tick
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "RestaurantConfig", "Coordinator", "StepResult", "BeliefModel", "BeliefState", "BeliefStep",
+    "TableBelief", "TableOutcome", "TableModel", "Tick", "Kind", "NOOP", "IllegalActionError",
+    "encode_action", "decode_action", "action_name", "action_mask", "STATE_FIELDS", "OBS_FIELDS",
+]

@@ -1,0 +1,117 @@
+"""The robot's action index scheme (M4) and the illegal-action error (M15).
+
+Index 0 is NOOP; table ``i``'s action of kind ``k`` is ``1 + i * K + k`` with
+``K = config.n_kinds`` and kinds ordered GOTO, SERVE, FOOD_NOT_READY, BE_BACK
+(, ASK when ``enable_ask``). The scheme is public and stable.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+from .config import RestaurantConfig
+from .table import TableModel
+
+__all__ = [
+    "Kind", "NOOP", "IllegalActionError", "encode_action", "decode_action", "action_name",
+    "action_mask", "illegal_reason",
+]
+
+NOOP = 0
+
+
+class Kind(IntEnum):
+    """Per-table action kinds, in index order (M4)."""
+
+    GOTO = 0
+    SERVE = 1
+    FOOD_NOT_READY = 2
+    BE_BACK = 3
+    ASK = 4
+
+
+class IllegalActionError(ValueError):
+    """An illegal or out-of-range action under ``illegal_action="raise"`` (M15)."""
+
+
+
+def encode_action(config: RestaurantConfig, kind: Kind | int | None, table: int | None = None) -> int:
+    """Action index of ``kind`` on ``table``; ``kind=None`` is NOOP (M4)."""
+    if kind is None:
+        return NOOP
+    kind = Kind(kind)
+    if kind >= config.n_kinds:
+        raise ValueError(f"action kind {kind.name} needs enable_ask=True")
+    if table is None or not 0 <= table < config.n_tables:
+        raise ValueError(f"table={table!r} is invalid: allowed an int in [0, {config.n_tables - 1}]")
+    return 1 + table * config.n_kinds + int(kind)
+
+
+def decode_action(config: RestaurantConfig, action: int) -> tuple[Kind | None, int | None]:
+    """``(kind, table)`` of an action index; ``(None, None)`` for NOOP (M4)."""
+    if not 0 <= action < config.n_actions:
+        raise IllegalActionError(f"action={action!r} is out of range: allowed 0 .. {config.n_actions - 1}")
+    if action == NOOP:
+        return None, None
+    table, kind = divmod(action - 1, config.n_kinds)
+    return Kind(kind), table
+
+
+def action_name(config: RestaurantConfig, action: int) -> str:
+    """A readable name such as ``"SERVE(2)"`` or ``"NOOP"``."""
+    kind, table = decode_action(config, action)
+    return "NOOP" if kind is None else f"{kind.name}({table})"
+
+
+def _table_obs_legal(config: RestaurantConfig, robot, observations, kind: int, table: int) -> bool:
+    here = tuple(robot) == config.table_positions[table]
+    return TableModel.legal(observations[table], kind, here)
+
+
+def action_mask(config: RestaurantConfig, robot, observations) -> np.ndarray:
+    """The legal actions (M5) as an ``np.int8`` vector of length ``n_actions``."""
+    mask = np.zeros(config.n_actions, dtype=np.int8)
+    mask[NOOP] = 1
+    k = config.n_kinds
+    for table in range(config.n_tables):
+        base = 1 + table * k
+        for kind in range(k):
+            if _table_obs_legal(config, robot, observations, kind, table):
+                mask[base + kind] = 1
+    return mask
+
+
+def illegal_reason(config: RestaurantConfig, robot, observations, action) -> str | None:
+    """Why ``action`` is illegal here (M5, M15), or ``None`` when it is legal."""
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+        return f"action {action!r} is not an int"
+    action = int(action)
+    if not 0 <= action < config.n_actions:
+        return f"action {action} is out of range 0 .. {config.n_actions - 1}"
+    kind, table = decode_action(config, action)
+    if kind is None or _table_obs_legal(config, robot, observations, int(kind), table):
+        return None
+    obs = observations[table]
+    here = tuple(robot) == config.table_positions[table]
+    if kind == Kind.GOTO:
+        return "the robot is already at that table" if here else "the table is empty"
+    if not here:
+        return f"the robot is at {tuple(robot)}, not at table {table}'s cell {config.table_positions[table]}"
+    request = obs[3]
+    if kind == Kind.SERVE:
+        return f"request {request} cannot be served now (M9: want-food needs cook 2, want-bill needs food 3 and water 3)"
+    if kind == Kind.FOOD_NOT_READY:
+        return "FOOD_NOT_READY needs request 3 (want-food) and cook < 2"
+    return f"{kind.name} needs a raised hand (hand = 1)"
+
+
+def raise_illegal(config: RestaurantConfig, action, reason: str, mask: np.ndarray) -> None:
+    """Raise the M15 error: the action, the reason and the legal actions."""
+    try:
+        name = action_name(config, int(action))
+    except (TypeError, ValueError):
+        name = repr(action)
+    legal = ", ".join(f"{a}={action_name(config, a)}" for a in np.flatnonzero(mask))
+    raise IllegalActionError(f"illegal action {name}: {reason}. Legal actions: {legal}")

@@ -1,0 +1,204 @@
+"""Exact beliefs (B1-B3) and the belief-side model the planners search with.
+
+A :class:`TableBelief` is a table's observed variables plus an exact
+distribution over its hidden ``sat``; a :class:`BeliefState` is the joint belief
+(B2): the robot's cell and one ``TableBelief`` per table, immutable and hashable
+so planners can memoize on it. :class:`BeliefModel` steps a joint belief by a
+robot action without any coordinator, giving each tick's expected reward and the
+successor beliefs (one per ASK reading and M14 arrival outcome).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from .actions import Kind, action_mask, decode_action
+from .config import RestaurantConfig
+from .robot import goto_duration, goto_reward
+from .table import EMPTY, NEW_PARTY, REQUEST, TableModel, Tick, Transition
+
+__all__ = ["TableBelief", "BeliefState", "TableOutcome", "BeliefStep", "BeliefModel",
+           "propagate", "expected_reward", "reading_distribution", "posterior", "tick_of"]
+
+Cell = tuple[int, int]
+
+
+class TableBelief(NamedTuple):
+    """A table's observed variables (M12) and the exact distribution of its sat (B1)."""
+
+    obs: tuple[int, ...]
+    sat: tuple[float, ...]
+
+    @property
+    def empty(self) -> bool:
+        return self.obs[REQUEST] == 0
+
+
+@dataclass(frozen=True)
+class BeliefState:
+    """The joint belief (B2): robot cell plus per-table beliefs; hashable."""
+
+    robot: Cell
+    tables: tuple[TableBelief, ...]
+
+    def sat_matrix(self) -> np.ndarray:
+        """Every table's sat distribution as an ``(N, sat_max + 1)`` float array."""
+        return np.array([tb.sat for tb in self.tables], dtype=np.float64)
+
+
+def propagate(tb: TableBelief, tr: Transition) -> TableBelief:
+    """The belief after one tick (M8 mixes, M10 shifts), given the tick's transition."""
+    out = [0.0] * len(tb.sat)
+    for s, mass in enumerate(tb.sat):
+        if mass:
+            for s2, p in tr.moves[s]:
+                out[s2] += mass * p
+    return TableBelief(tr.next_obs, tuple(out))
+
+
+def expected_reward(tb: TableBelief, tr: Transition) -> float:
+    """The tick's reward expected under the belief (M11)."""
+    return sum(mass * r for mass, r in zip(tb.sat, tr.expected) if mass)
+
+
+def reading_distribution(model: TableModel, sat: tuple[float, ...]) -> list[tuple[int, float]]:
+    """``(z, P(z))`` for every ASK reading with positive probability (M13)."""
+    out = []
+    for z, likelihood in enumerate(model.ask_likelihood):
+        p = sum(l * m for l, m in zip(likelihood, sat))
+        if p > 0.0:
+            out.append((z, p))
+    return out
+
+
+def posterior(model: TableModel, sat: tuple[float, ...], z: int) -> tuple[float, ...]:
+    """Bayes' correction of the sat distribution by reading ``z`` (M13, B1)."""
+    joint = [l * m for l, m in zip(model.ask_likelihood[z], sat)]
+    total = sum(joint)
+    if total <= 0.0:
+        raise ValueError(f"reading z={z} has probability 0 under the belief {sat}")
+    return tuple(j / total for j in joint)
+
+
+def tick_of(kind: Kind | None) -> Tick:
+    """The table-level tick of a robot action kind on its target table (GOTO: TRAVEL)."""
+    if kind is None:
+        return Tick.NOOP
+    return Tick.TRAVEL if kind == Kind.GOTO else Tick(int(kind))
+
+
+class TableOutcome(NamedTuple):
+    """One table over one action: expected reward per tick, and ``(p, reading, belief)`` branches."""
+
+    rewards: tuple[float, ...]
+    branches: tuple[tuple[float, int, TableBelief], ...]
+
+
+class BeliefStep(NamedTuple):
+    """A joint belief stepped by one action: per-tick expected rewards and successor beliefs.
+
+    ``outcomes`` holds ``(probability, reading, BeliefState)``; ``reading`` is the
+    ASK reading (-1 without ASK). Without ASK and arrivals there is one outcome (B3).
+    """
+
+    ticks: int
+    tick_rewards: tuple[float, ...]
+    outcomes: tuple[tuple[float, int, BeliefState], ...]
+
+
+class BeliefModel:
+    """The agent POMDP on beliefs: what the planners search, no simulator involved."""
+
+    def __init__(self, config: RestaurantConfig, table_model: TableModel | None = None) -> None:
+        self.config = config
+        self.table_model = table_model or TableModel(config)
+        self._new_party = TableBelief(NEW_PARTY, config.initial_sat_distribution)
+
+    def initial_belief(self) -> BeliefState:
+        """Every table with a new party (M3), the robot at ``robot_start``."""
+        cfg = self.config
+        return BeliefState(cfg.robot_start, (self._new_party,) * cfg.n_tables)
+
+    def new_party(self) -> TableBelief:
+        return self._new_party
+
+    def action_mask(self, belief: BeliefState) -> np.ndarray:
+        return action_mask(self.config, belief.robot, [tb.obs for tb in belief.tables])
+
+    def legal_actions(self, belief: BeliefState) -> list[int]:
+        return [int(a) for a in np.flatnonzero(self.action_mask(belief))]
+
+    def duration(self, belief: BeliefState, action: int) -> int:
+        """Ticks the action takes (M6)."""
+        kind, table = decode_action(self.config, action)
+        if kind == Kind.GOTO:
+            return goto_duration(self.config, belief.robot, self.config.table_positions[table])
+        return 1
+
+    # -- one table ---------------------------------------------------------------------
+    def table_outcome(self, tb: TableBelief, tick: Tick, ticks: int, first_bonus: float = 0.0,
+                      ask: bool = False) -> TableOutcome:
+        """One table living ``ticks`` ticks under ``tick`` (M7), arrivals (M14) and ASK (M13) included.
+
+        ``first_bonus`` is added to the first tick's reward (GOTO's -dist / 3).
+        """
+        model, rewards = self.table_model, []
+        frontier: list[tuple[float, TableBelief]] = [(1.0, tb)]
+        for k in range(ticks):
+            total, nxt = (first_bonus if k == 0 else 0.0), []
+            for p, b in frontier:
+                tr = model.transition(b.obs, tick)
+                total += p * expected_reward(b, tr)
+                nxt.extend(self._arrivals(p, propagate(b, tr)))
+            rewards.append(total)
+            frontier = nxt
+        if not ask:
+            return TableOutcome(tuple(rewards), tuple((p, -1, b) for p, b in frontier))
+        branches = []
+        for p, b in frontier:
+            for z, pz in reading_distribution(model, b.sat):
+                branches.append((p * pz, z, TableBelief(b.obs, posterior(model, b.sat, z))))
+        return TableOutcome(tuple(rewards), tuple(branches))
+
+    def _arrivals(self, p: float, b: TableBelief) -> list[tuple[float, TableBelief]]:
+        pa = self.config.arrival_prob
+        if pa == 0.0 or b.obs != EMPTY:
+            return [(p, b)]
+        if pa == 1.0:
+            return [(p, self._new_party)]
+        return [(p * (1.0 - pa), b), (p * pa, self._new_party)]
+
+    def noop_outcome(self, tb: TableBelief, ticks: int) -> TableOutcome:
+        return self.table_outcome(tb, Tick.NOOP, ticks)
+
+    # -- the joint belief --------------------------------------------------------------
+    def step(self, belief: BeliefState, action: int) -> BeliefStep:
+        """Step the joint belief by a legal ``action`` (M7, B2): expected tick rewards and successors."""
+        cfg = self.config
+        kind, target = decode_action(cfg, action)
+        d = self.duration(belief, action)
+        per_table = []
+        for i, tb in enumerate(belief.tables):
+            if i == target:
+                bonus = goto_reward(belief.robot, cfg.table_positions[i]) if kind == Kind.GOTO else 0.0
+                per_table.append(self.table_outcome(tb, tick_of(kind), d, bonus, ask=kind == Kind.ASK))
+            else:
+                per_table.append(self.noop_outcome(tb, d))
+        tick_rewards = tuple(sum(o.rewards[k] for o in per_table) for k in range(d))
+        robot = cfg.table_positions[target] if kind == Kind.GOTO else belief.robot
+        return BeliefStep(d, tick_rewards, tuple(_joint_branches(robot, per_table)))
+
+
+def _joint_branches(robot: Cell, per_table: list[TableOutcome]):
+    """Product of independent per-table branches (B2); the reading comes from the ASKed table."""
+    for combo in itertools.product(*(o.branches for o in per_table)):
+        p, reading = 1.0, -1
+        for q, z, _ in combo:
+            p *= q
+            reading = z if z >= 0 else reading
+        yield p, reading, BeliefState(robot, tuple(b for _, _, b in combo))
+

@@ -1,0 +1,181 @@
+"""The shared-robot coordinator: N table models and one robot as one joint step (M7).
+
+It owns the true state (hidden ``sat`` included), the robot's exact belief, the
+tick counter and the random generator; every rule it applies comes from
+:mod:`restaurant_marl.table` (one table's tick) and :mod:`restaurant_marl.belief`
+(the belief update). The environments are thin adapters around it.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Mapping, NamedTuple
+
+import numpy as np
+
+from .actions import NOOP, Kind, action_mask, decode_action, illegal_reason, raise_illegal
+from .belief import BeliefState, TableBelief, posterior, propagate, tick_of
+from .config import RestaurantConfig
+from .robot import goto_duration, goto_reward
+from .table import EMPTY, NEW_PARTY, STATE_FIELDS, TableModel, Tick
+
+__all__ = ["Coordinator", "StepResult"]
+
+
+class StepResult(NamedTuple):
+    """What one robot decision produced (M7, M13, M15).
+
+    ``reward`` is the decision total (every table's tick rewards, plus an M15
+    penalty); ``tick_rewards[k]`` is the total of tick ``k`` of the decision, so
+    ``sum(gamma**(t0 + k) * tick_rewards[k])`` is its discounted contribution.
+    """
+
+    reward: float
+    table_rewards: tuple[float, ...]
+    tick_rewards: tuple[float, ...]
+    ticks: int
+    terminated: bool
+    truncated: bool
+    reading: int
+    action: int
+    illegal: bool = False
+
+
+class Coordinator:
+    """The agent POMDP simulated: ``reset``, ``action_mask``, ``step``, beliefs and true state."""
+
+    def __init__(self, config: RestaurantConfig | None = None, seed: int | None = None) -> None:
+        self.config = config if config is not None else RestaurantConfig()
+        self.table_model = TableModel(self.config)
+        self._new_belief = TableBelief(NEW_PARTY, self.config.initial_sat_distribution)
+        self.reset(seed)
+
+    # -- episode control ---------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode (M3). A seed re-seeds; without one the generator carries on."""
+        if seed is not None or not hasattr(self, "_rng"):
+            self._rng = np.random.default_rng(seed)
+        n = self.config.n_tables
+        self._robot = self.config.robot_start
+        self._sat = [self.table_model.sample_initial_sat(self._rng) for _ in range(n)]
+        self._beliefs = [self._new_belief] * n
+        self._tick = 0
+        self._terminated = False
+        self._truncated = False
+        self._readings = [-1] * n
+
+    @property
+    def tick(self) -> int:
+        """Ticks elapsed in this episode."""
+        return self._tick
+
+    @property
+    def robot_position(self) -> tuple[int, int]:
+        return self._robot
+
+    @property
+    def done(self) -> bool:
+        return self._terminated or self._truncated
+
+    @property
+    def readings(self) -> tuple[int, ...]:
+        """The last decision's ASK reading per table, -1 where none (M13)."""
+        return tuple(self._readings)
+
+    def observations(self) -> list[tuple[int, ...]]:
+        """Every table's observed variables (M12)."""
+        return [b.obs for b in self._beliefs]
+
+    def table_state(self, i: int) -> Mapping[str, int]:
+        """Table ``i``'s true state, hidden ``sat`` included (read-only mapping)."""
+        values = (self._sat[i],) + self._beliefs[i].obs
+        return MappingProxyType(dict(zip(STATE_FIELDS, values)))
+
+    def table_states(self) -> np.ndarray:
+        """All true states as an ``(N, 9)`` int array, columns ``STATE_FIELDS``."""
+        return np.array([(s,) + b.obs for s, b in zip(self._sat, self._beliefs)], dtype=np.int64)
+
+    def belief(self, i: int) -> np.ndarray:
+        """Table ``i``'s exact sat distribution (B1), length ``sat_max + 1``."""
+        return np.array(self._beliefs[i].sat, dtype=np.float64)
+
+    def belief_state(self) -> BeliefState:
+        """An immutable snapshot of the joint belief (B2)."""
+        return BeliefState(self._robot, tuple(self._beliefs))
+
+    def action_mask(self) -> np.ndarray:
+        """Legal actions of the current state (M4-M5) as ``np.int8``; NOOP is always legal."""
+        return action_mask(self.config, self._robot, self.observations())
+
+    # -- the joint step ----------------------------------------------------------------
+    def step(self, action: int) -> StepResult:
+        """Run one robot decision: the action's ticks for every table (M6-M14), legality per M15."""
+        if self.done:
+            raise RuntimeError("the episode is over (terminated or truncated): call reset() first")
+        cfg = self.config
+        reason = illegal_reason(cfg, self._robot, self.observations(), action)
+        if reason is not None and cfg.illegal_action == "raise":
+            raise_illegal(cfg, action, reason, self.action_mask())
+        illegal = reason is not None
+        act = NOOP if illegal else int(action)
+        kind, target = decode_action(cfg, act)
+        ticks = [Tick.NOOP] * cfg.n_tables
+        bonus = 0.0
+        d = 1
+        if kind is not None:
+            ticks[target] = tick_of(kind)
+        if kind == Kind.GOTO:
+            cell = cfg.table_positions[target]
+            d = goto_duration(cfg, self._robot, cell)
+            bonus = goto_reward(self._robot, cell)
+        table_rewards = [0.0] * cfg.n_tables
+        tick_rewards = []
+        for k in range(d):
+            tick_rewards.append(self._tick_all(ticks, table_rewards))
+            if k == 0 and kind == Kind.GOTO:
+                table_rewards[target] += bonus
+                tick_rewards[0] += bonus
+        if illegal:
+            tick_rewards[0] += cfg.illegal_reward
+        self._readings = [-1] * cfg.n_tables
+        if kind == Kind.ASK:
+            self._ask(target)
+        if kind == Kind.GOTO:
+            self._robot = cfg.table_positions[target]
+        self._tick += d
+        self._terminated = cfg.arrival_prob == 0.0 and all(b.obs == EMPTY for b in self._beliefs)
+        self._truncated = not self._terminated and self._tick >= cfg.max_ticks
+        reward = sum(table_rewards) + (cfg.illegal_reward if illegal else 0.0)
+        return StepResult(reward, tuple(table_rewards), tuple(tick_rewards), d, self._terminated,
+                          self._truncated, self._readings[target] if kind == Kind.ASK else -1, act, illegal)
+
+    def _tick_all(self, ticks: list[Tick], table_rewards: list[float]) -> float:
+        """One tick of every table (M8-M11), then arrivals (M14); returns the tick's total reward."""
+        model, rng, total = self.table_model, self._rng, 0.0
+        for i, tick in enumerate(ticks):
+            b = self._beliefs[i]
+            tr = model.transition(b.obs, tick)
+            sat = self._sat[i]
+            sat2 = model.sample_sat(sat, tr, rng)
+            r = tr.reward[sat][sat2]
+            table_rewards[i] += r
+            total += r
+            self._sat[i] = sat2
+            self._beliefs[i] = propagate(b, tr)
+        if self.config.arrival_prob > 0.0:
+            self._arrivals()
+        return total
+
+    def _arrivals(self) -> None:
+        p = self.config.arrival_prob
+        for i, b in enumerate(self._beliefs):
+            if b.obs == EMPTY and self._rng.random() < p:
+                self._sat[i] = self.table_model.sample_initial_sat(self._rng)
+                self._beliefs[i] = self._new_belief
+
+    def _ask(self, i: int) -> None:
+        """Read table ``i``'s sat (M13) and correct the belief by Bayes (B1)."""
+        z = self.table_model.sample_reading(self._sat[i], self._rng)
+        self._readings[i] = z
+        b = self._beliefs[i]
+        self._beliefs[i] = TableBelief(b.obs, posterior(self.table_model, b.sat, z))

@@ -1,0 +1,24 @@
+"""The robot's part of the state: its cell (M1) and the cost of travel (M6, M11)."""
+
+from __future__ import annotations
+
+from .config import RestaurantConfig
+
+__all__ = ["manhattan", "goto_duration", "goto_reward"]
+
+Cell = tuple[int, int]
+
+
+def manhattan(a: Cell, b: Cell) -> int:
+    return abs(a[0] - b[0]) + abs(a[1] - b[1])
+
+
+def goto_duration(config: RestaurantConfig, robot: Cell, target: Cell) -> int:
+    """Ticks of a GOTO: clamp(ceil(3 * dist / dist_max), 1, 3), in integers (M6)."""
+    ceil = -((-3 * manhattan(robot, target)) // config.dist_max)
+    return min(3, max(1, ceil))
+
+
+def goto_reward(robot: Cell, target: Cell) -> float:
+    """The target table's reward for the trip, earned once in its first tick (M11, M7)."""
+    return -manhattan(robot, target) / 3.0

@@ -1,0 +1,259 @@
+"""One table's rules: the tick (M8-M11), legality (M5), ASK readings (M13).
+
+A table's state is a tuple of ints ``(sat, food, water, cook, request, hand, ts,
+tr, tq)``; its observed part (M12) is the same tuple without ``sat``. Every
+observed variable evolves deterministically and independently of ``sat``, so a
+tick splits into a cached deterministic :class:`Transition` of the observed part
+and a small Markov kernel on ``sat`` (M8 mixes up, M10 shifts down). The true
+state and the exact belief (B1) both step through the same ``Transition``; this
+module is the one place those rules live.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import NamedTuple
+
+import numpy as np
+
+from .config import RestaurantConfig
+
+__all__ = [
+    "Tick", "Transition", "TableModel", "EMPTY", "NEW_PARTY", "OBS_FIELDS", "STATE_FIELDS",
+    "is_busy", "is_waiting", "can_serve",
+]
+
+STATE_FIELDS = ("sat", "food", "water", "cook", "request", "hand", "ts", "tr", "tq")
+OBS_FIELDS = STATE_FIELDS[1:]
+FOOD, WATER, COOK, REQUEST, HAND, TS, TR, TQ = range(8)  # indices into an observed tuple
+Obs = tuple[int, ...]
+
+EMPTY: Obs = (0, 0, 0, 0, 0, 0, 0, 0)  # request 0: no party seated (M2)
+NEW_PARTY: Obs = (0, 0, 0, 1, 1, 0, 0, 0)  # want-menu, hand raised, all else 0 (M3)
+
+
+class Tick(IntEnum):
+    """What one tick does to a table. TRAVEL: the robot is on its way here (GOTO, M11)."""
+
+    NOOP = 0
+    SERVE = 1
+    FOOD_NOT_READY = 2
+    BE_BACK = 3
+    ASK = 4
+    TRAVEL = 5
+
+
+_RAISES_SAT = (Tick.SERVE, Tick.FOOD_NOT_READY, Tick.BE_BACK)  # M8
+
+
+def is_busy(obs: Obs) -> bool:
+    """Eating or drinking: food or water in {1, 2}."""
+    return obs[FOOD] in (1, 2) or obs[WATER] in (1, 2)
+
+
+def is_waiting(obs: Obs) -> bool:
+    """Hand raised and not busy."""
+    return obs[HAND] == 1 and not is_busy(obs)
+
+
+def can_serve(obs: Obs) -> bool:
+    """SERVE is legal (M5 via M9): a seated party whose request can be advanced now."""
+    request = obs[REQUEST]
+    if request == 3:
+        return obs[COOK] == 2
+    if request == 5:
+        return obs[FOOD] == 3 and obs[WATER] == 3
+    return request != 0
+
+
+class Transition(NamedTuple):
+    """One tick from an observed state under one ``Tick``, for every possible ``sat``.
+
+    ``moves[s]`` lists ``(s', p)``; ``reward[s][s']`` is the tick's reward (M11);
+    ``expected[s]`` is the reward expected from pre-tick ``s``.
+    """
+
+    next_obs: Obs
+    up: bool
+    drop: int
+    moves: tuple[tuple[tuple[int, float], ...], ...]
+    reward: tuple[tuple[float, ...], ...]
+    expected: tuple[float, ...]
+
+
+class TableModel:
+    """The rules of one table under a config; caches transitions per (obs, tick).
+
+    The cache is per instance (no global state) and bounded by the reachable
+    observed states, which are few: every observed variable is a small int.
+    """
+
+    def __init__(self, config: RestaurantConfig) -> None:
+        self.config = config
+        self.n_sat = config.sat_max + 1
+        self._p_up = tuple(
+            config.p_up_very_unsatisfied if s == 0 else (0.0 if s == config.sat_max else config.p_up)
+            for s in range(self.n_sat)
+        )
+        self._cache: dict[tuple[Obs, int], Transition] = {}
+        self.ask_likelihood = self._ask_likelihood()
+
+    # -- M9 + M10: the observed part -------------------------------------------------
+    def _observed_tick(self, obs: Obs, tick: Tick) -> tuple[Obs, bool, int]:
+        """Next observed state, whether M8 applies, and how far sat drops (M10)."""
+        cfg = self.config
+        food, water, cook, request, hand, ts, tr, tq = obs
+        if request == 0:
+            return obs, False, 0
+        up = tick in _RAISES_SAT and hand == 1
+        reset_tq = reset_ts = reset_tr = False
+        if tick == Tick.SERVE:  # M9, by the pre-state request
+            if request == 2:
+                cook, tr, reset_tr = 0, 0, True
+            elif request == 3:
+                food, ts, reset_ts = 1, 0, True
+            elif request == 4:
+                water, ts, reset_ts = 1, 0, True
+            elif request == 7:
+                hand = 0
+            elif request == 8:
+                return EMPTY, up, 0
+            request += 1
+            tq, reset_tq = 0, True
+        time_max, drop = cfg.time_max, 0
+        busy = food in (1, 2) or water in (1, 2)
+        if hand == 1 and not busy and not reset_tq and tq < time_max:  # M10 waiting
+            q = cfg.sat_max + 1 if request == 3 else cfg.sat_max
+            drop = self._levels(tq, q)
+            tq += 1
+        if busy and not reset_ts and ts < time_max:  # M10 eating / drinking
+            grow = self._levels(ts, 3)
+            ts += 1
+            food = min(3, food + grow) if food in (1, 2) else food
+            water = min(3, water + grow) if water in (1, 2) else water
+        if request == 3:  # M10 cooking
+            if cook == 2 and not reset_tr and tr < time_max:
+                tr += 1
+            cook = min(2, (tq * 3) // time_max)
+        return (food, water, cook, request, hand, ts, tr, tq), up, drop
+
+    def _levels(self, counter: int, q: int) -> int:
+        """Steps taken when ``counter`` advances by one: integer thresholds (spec)."""
+        time_max = self.config.time_max
+        grown = ((counter + 1) * q) // time_max - (counter * q) // time_max
+        return min(grown, 1) if self.config.level_drop == "once" else grown
+
+    # -- M8 + M10 on sat, and M11 -----------------------------------------------------
+    def _moves(self, up: bool, drop: int) -> tuple[tuple[tuple[int, float], ...], ...]:
+        rows = []
+        for s in range(self.n_sat):
+            p = self._p_up[s] if up else 0.0
+            outcomes = [(max(0, s - drop), 1.0 - p)]
+            if p > 0.0:
+                outcomes.append((max(0, s + 1 - drop), p))
+            rows.append(tuple((s2, q) for s2, q in outcomes if q > 0.0))
+        return tuple(rows)
+
+    def _reward_row(self, obs: Obs, tick: Tick, s: int) -> tuple[float, ...]:
+        """Reward of the tick for pre-sat ``s`` and every sat' (M11)."""
+        cfg = self.config
+        if obs[REQUEST] == 0 or (tick == Tick.TRAVEL and not cfg.goto_accrues_wait_penalty):
+            return (0.0,) * self.n_sat
+        if tick == Tick.SERVE:
+            return tuple(5.0 * (cfg.sat_max - s2 + 1) for s2 in range(self.n_sat))
+        waiting, t = is_waiting(obs), min(obs[TQ], cfg.penalty_time_cap)
+        bases, row = cfg.penalty_bases, []
+        for s2 in range(self.n_sat):
+            if waiting and s2 < len(bases):
+                row.append(-(bases[s2] ** t))
+            elif s2 >= len(bases) and s2 > s:
+                row.append(1.0)
+            else:
+                row.append(0.0)
+        return tuple(row)
+
+    def transition(self, obs: Obs, tick: Tick | int) -> Transition:
+        """The (cached) tick of a table in observed state ``obs`` under ``tick``."""
+        key = (obs, tick)
+        found = self._cache.get(key)
+        if found is not None:
+            return found
+        tick = Tick(tick)
+        next_obs, up, drop = self._observed_tick(obs, tick)
+        moves = self._moves(up, drop)
+        reward = tuple(self._reward_row(obs, tick, s) for s in range(self.n_sat))
+        expected = tuple(sum(p * reward[s][s2] for s2, p in moves[s]) for s in range(self.n_sat))
+        found = Transition(next_obs, up, drop, moves, reward, expected)
+        self._cache[key] = found
+        return found
+
+    # -- the true state ----------------------------------------------------------------
+    def sample_sat(self, sat: int, tr: Transition, rng: np.random.Generator) -> int:
+        """Draw sat' for a true ``sat`` (M8 is the only stochastic rule)."""
+        if tr.up and self._p_up[sat] > 0.0:
+            sat = sat + 1 if rng.random() < self._p_up[sat] else sat
+        return max(0, sat - tr.drop)
+
+    def sample_initial_sat(self, rng: np.random.Generator) -> int:
+        """A new party's sat drawn from ``initial_satisfaction`` (M3)."""
+        dist = self.config.initial_sat_distribution
+        u, acc = rng.random(), 0.0
+        for s, p in enumerate(dist):
+            acc += p
+            if u < acc:
+                return s
+        return max(s for s, p in enumerate(dist) if p > 0.0)
+
+    def tick_distribution(self, state: tuple[int, ...], tick: Tick | int) -> list[tuple[float, tuple[int, ...], float]]:
+        """Exact outcomes ``(probability, next state, reward)`` of one tick of one table.
+
+        Includes M14 arrivals when the table is empty after the tick.
+        """
+        sat, obs = state[0], tuple(state[1:])
+        tr = self.transition(obs, tick)
+        outcomes = []
+        for s2, p in tr.moves[sat]:
+            reward = tr.reward[sat][s2]
+            if tr.next_obs[REQUEST] == 0 and self.config.arrival_prob > 0.0:
+                pa = self.config.arrival_prob
+                outcomes.append((p * (1.0 - pa), (s2,) + tr.next_obs, reward))
+                outcomes.extend((p * pa * q, (s0,) + NEW_PARTY, reward)
+                                for s0, q in enumerate(self.config.initial_sat_distribution) if q > 0.0)
+            else:
+                outcomes.append((p, (s2,) + tr.next_obs, reward))
+        return [o for o in outcomes if o[0] > 0.0]
+
+    # -- M13 ---------------------------------------------------------------------------
+    def _ask_likelihood(self) -> tuple[tuple[float, ...], ...]:
+        """``L[z][s] = P(reading z | sat s)`` (M13)."""
+        n, acc = self.n_sat, self.config.ask_accuracy
+        table = [[0.0] * n for _ in range(n)]
+        for s in range(n):
+            neighbours = [z for z in (s - 1, s + 1) if 0 <= z < n]
+            table[s][s] += acc
+            for z in neighbours:
+                table[z][s] += (1.0 - acc) / len(neighbours)
+        return tuple(tuple(row) for row in table)
+
+    def sample_reading(self, sat: int, rng: np.random.Generator) -> int:
+        """An ASK reading of a true ``sat`` (M13)."""
+        u, acc = rng.random(), 0.0
+        for z in range(self.n_sat):
+            acc += self.ask_likelihood[z][sat]
+            if u < acc:
+                return z
+        return max(z for z in range(self.n_sat) if self.ask_likelihood[z][sat] > 0.0)
+
+    # -- M5 ----------------------------------------------------------------------------
+    @staticmethod
+    def legal(obs: Obs, kind: int, robot_here: bool) -> bool:
+        """Whether per-table action ``kind`` (``Kind`` value) is legal (M5)."""
+        if kind == 0:  # GOTO
+            return not robot_here and obs[REQUEST] != 0
+        if not robot_here:
+            return False
+        if kind == 1:
+            return can_serve(obs)
+        if kind == 2:
+            return obs[REQUEST] == 3 and obs[COOK] < 2
+        return obs[HAND] == 1  # BE_BACK, ASK

@@ -1,0 +1,16 @@
+"""Shared fixtures: small configs the rule tests replay exactly."""
+
+import pytest
+
+from restaurant_marl import RestaurantConfig
+
+
+@pytest.fixture
+def default_config() -> RestaurantConfig:
+    return RestaurantConfig()
+
+
+@pytest.fixture
+def one_table() -> RestaurantConfig:
+    """N = 1 at (3, 4): time_max = 5 (odd), a 2-tick GOTO of distance 7 from the door."""
+    return RestaurantConfig(n_tables=1, table_positions=((3, 4),))
