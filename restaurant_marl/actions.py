@@ -70,17 +70,17 @@ def _table_obs_legal(config: RestaurantConfig, robot, observations, kind: int, t
     return TableModel.legal(observations[table], kind, here)
 
 
-def action_mask(config: RestaurantConfig, robot, observations) -> np.ndarray:
-    """The legal actions (M5) as an ``np.int8`` vector of length ``n_actions``."""
-    mask = np.zeros(config.n_actions, dtype=np.int8)
-    mask[NOOP] = 1
-    k = config.n_kinds
-    for table in range(config.n_tables):
-        base = 1 + table * k
-        for kind in range(k):
-            if _table_obs_legal(config, robot, observations, kind, table):
-                mask[base + kind] = 1
-    return mask
+def action_mask(config: RestaurantConfig, robot, observations, model: TableModel | None = None) -> np.ndarray:
+    """The legal actions (M5) as an ``np.int8`` vector of length ``n_actions``.
+
+    Pass the caller's ``TableModel`` to reuse its per-table legality cache.
+    """
+    model = model or TableModel(config)
+    robot = tuple(robot)
+    row = [True]
+    for obs, cell in zip(observations, config.table_positions):
+        row.extend(model.legal_kinds(obs, robot == cell))
+    return np.array(row, dtype=np.int8)
 
 
 def illegal_reason(config: RestaurantConfig, robot, observations, action) -> str | None:

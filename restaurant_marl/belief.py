@@ -52,6 +52,8 @@ class BeliefState:
 
 def propagate(tb: TableBelief, tr: Transition) -> TableBelief:
     """The belief after one tick (M8 mixes, M10 shifts), given the tick's transition."""
+    if tr.keeps_sat:
+        return TableBelief(tr.next_obs, tb.sat)
     out = [0.0] * len(tb.sat)
     for s, mass in enumerate(tb.sat):
         if mass:
@@ -127,7 +129,7 @@ class BeliefModel:
         return self._new_party
 
     def action_mask(self, belief: BeliefState) -> np.ndarray:
-        return action_mask(self.config, belief.robot, [tb.obs for tb in belief.tables])
+        return action_mask(self.config, belief.robot, [tb.obs for tb in belief.tables], self.table_model)
 
     def legal_actions(self, belief: BeliefState) -> list[int]:
         return [int(a) for a in np.flatnonzero(self.action_mask(belief))]

@@ -74,6 +74,16 @@ class Coordinator:
         return self._robot
 
     @property
+    def terminated(self) -> bool:
+        """Every table empty with arrivals off (E1)."""
+        return self._terminated
+
+    @property
+    def truncated(self) -> bool:
+        """``max_ticks`` reached (E1)."""
+        return self._truncated
+
+    @property
     def done(self) -> bool:
         return self._terminated or self._truncated
 
@@ -105,7 +115,7 @@ class Coordinator:
 
     def action_mask(self) -> np.ndarray:
         """Legal actions of the current state (M4-M5) as ``np.int8``; NOOP is always legal."""
-        return action_mask(self.config, self._robot, self.observations())
+        return action_mask(self.config, self._robot, self.observations(), self.table_model)
 
     # -- the joint step ----------------------------------------------------------------
     def step(self, action: int) -> StepResult:

@@ -79,6 +79,7 @@ class Transition(NamedTuple):
     moves: tuple[tuple[tuple[int, float], ...], ...]
     reward: tuple[tuple[float, ...], ...]
     expected: tuple[float, ...]
+    keeps_sat: bool  # no M8 and no M10 drop: the sat distribution is unchanged
 
 
 class TableModel:
@@ -96,6 +97,8 @@ class TableModel:
             for s in range(self.n_sat)
         )
         self._cache: dict[tuple[Obs, int], Transition] = {}
+        self._moves_cache: dict[tuple[bool, int], tuple] = {}
+        self._legal_cache: dict[tuple[Obs, bool], tuple[bool, ...]] = {}
         self.ask_likelihood = self._ask_likelihood()
 
     # -- M9 + M10: the observed part -------------------------------------------------
@@ -145,6 +148,12 @@ class TableModel:
 
     # -- M8 + M10 on sat, and M11 -----------------------------------------------------
     def _moves(self, up: bool, drop: int) -> tuple[tuple[tuple[int, float], ...], ...]:
+        found = self._moves_cache.get((up, drop))
+        if found is None:
+            found = self._moves_cache[(up, drop)] = self._build_moves(up, drop)
+        return found
+
+    def _build_moves(self, up: bool, drop: int) -> tuple[tuple[tuple[int, float], ...], ...]:
         rows = []
         for s in range(self.n_sat):
             p = self._p_up[s] if up else 0.0
@@ -183,7 +192,8 @@ class TableModel:
         moves = self._moves(up, drop)
         reward = tuple(self._reward_row(obs, tick, s) for s in range(self.n_sat))
         expected = tuple(sum(p * reward[s][s2] for s2, p in moves[s]) for s in range(self.n_sat))
-        found = Transition(next_obs, up, drop, moves, reward, expected)
+        keeps_sat = drop == 0 and not (up and any(self._p_up))
+        found = Transition(next_obs, up, drop, moves, reward, expected, keeps_sat)
         self._cache[key] = found
         return found
 
@@ -245,6 +255,15 @@ class TableModel:
         return max(z for z in range(self.n_sat) if self.ask_likelihood[z][sat] > 0.0)
 
     # -- M5 ----------------------------------------------------------------------------
+    def legal_kinds(self, obs: Obs, robot_here: bool) -> tuple[bool, ...]:
+        """Legality of every kind on this table, in index order (cached)."""
+        key = (obs, robot_here)
+        found = self._legal_cache.get(key)
+        if found is None:
+            found = tuple(self.legal(obs, k, robot_here) for k in range(self.config.n_kinds))
+            self._legal_cache[key] = found
+        return found
+
     @staticmethod
     def legal(obs: Obs, kind: int, robot_here: bool) -> bool:
         """Whether per-table action ``kind`` (``Kind`` value) is legal (M5)."""
