@@ -11,11 +11,19 @@ from .belief import BeliefModel, BeliefState, BeliefStep, TableBelief, TableOutc
 from .config import RestaurantConfig
 from .coordinator import Coordinator, StepResult
 from .table import OBS_FIELDS, STATE_FIELDS, TableModel, Tick
+from .aec_env import env, raw_env
+from .parallel_env import parallel_env
+from .gym_env import RobotEnv
+from .registration import ENV_ID, register_envs
+from .render import save_gif
 
 __version__ = "0.1.0"
+
+register_envs()
 
 __all__ = [
     "RestaurantConfig", "Coordinator", "StepResult", "BeliefModel", "BeliefState", "BeliefStep",
     "TableBelief", "TableOutcome", "TableModel", "Tick", "Kind", "NOOP", "IllegalActionError",
     "encode_action", "decode_action", "action_name", "action_mask", "STATE_FIELDS", "OBS_FIELDS",
+    "env", "raw_env", "parallel_env", "RobotEnv", "ENV_ID", "save_gif",
 ]

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["RestaurantConfig", "spread_layout"]
+__all__ = ["RestaurantConfig", "spread_layout", "make_config"]
 
 Cell = tuple[int, int]
 
@@ -227,10 +227,7 @@ class RestaurantConfig:
     @classmethod
     def from_mapping(cls, values: dict[str, Any]) -> "RestaurantConfig":
         """Build from a plain mapping (TOML, kwargs), refusing unknown keys by name."""
-        unknown = sorted(set(values) - set(cls.field_names()))
-        if unknown:
-            raise ValueError(f"unknown RestaurantConfig field(s) {unknown}; valid fields: "
-                             f"{', '.join(cls.field_names())}")
+        _refuse_unknown(values)
         converted = {k: _tupled(v) for k, v in values.items()}
         return cls(**converted)
 
@@ -239,3 +236,22 @@ def _tupled(value: Any) -> Any:
     if isinstance(value, list):
         return tuple(_tupled(v) for v in value)
     return value
+
+
+def make_config(config: RestaurantConfig | None = None, **fields: Any) -> RestaurantConfig:
+    """A config from an optional base and field overrides; unknown names are refused by name."""
+    if config is not None and not isinstance(config, RestaurantConfig):
+        raise ValueError(f"config={config!r} is invalid: allowed a RestaurantConfig or None")
+    if config is None:
+        return RestaurantConfig.from_mapping(fields)
+    if not fields:
+        return config
+    _refuse_unknown(fields)
+    return config.replace(**{k: _tupled(v) for k, v in fields.items()})
+
+
+def _refuse_unknown(values: dict[str, Any]) -> None:
+    unknown = sorted(set(values) - set(RestaurantConfig.field_names()))
+    if unknown:
+        raise ValueError(f"unknown RestaurantConfig field(s) {unknown}; valid fields: "
+                         f"{', '.join(RestaurantConfig.field_names())}")

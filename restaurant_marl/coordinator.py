@@ -65,6 +65,11 @@ class Coordinator:
         self._readings = [-1] * n
 
     @property
+    def rng(self) -> np.random.Generator:
+        """The generator every random draw comes from (E2)."""
+        return self._rng
+
+    @property
     def tick(self) -> int:
         """Ticks elapsed in this episode."""
         return self._tick
@@ -98,8 +103,11 @@ class Coordinator:
 
     def table_state(self, i: int) -> Mapping[str, int]:
         """Table ``i``'s true state, hidden ``sat`` included (read-only mapping)."""
-        values = (self._sat[i],) + self._beliefs[i].obs
-        return MappingProxyType(dict(zip(STATE_FIELDS, values)))
+        return MappingProxyType(dict(zip(STATE_FIELDS, self.table_state_tuple(i))))
+
+    def table_state_tuple(self, i: int) -> tuple[int, ...]:
+        """Table ``i``'s true state as a tuple in ``STATE_FIELDS`` order."""
+        return (self._sat[i],) + self._beliefs[i].obs
 
     def table_states(self) -> np.ndarray:
         """All true states as an ``(N, 9)`` int array, columns ``STATE_FIELDS``."""

@@ -1,6 +1,11 @@
 """Shared fixtures: small configs the rule tests replay exactly."""
 
+import os
+
 import pytest
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # render_mode="human" without a screen
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
 from restaurant_marl import RestaurantConfig
 

@@ -1,0 +1,46 @@
+"""Agent names and the per-agent bookkeeping both PettingZoo adapters share (E1, M7)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .actions import IllegalActionError
+from .config import RestaurantConfig
+from .coordinator import Coordinator, StepResult
+
+__all__ = ["ROBOT", "table_agent", "agent_names", "table_finished", "robot_info", "check_table_action"]
+
+ROBOT = "robot"
+
+
+def table_agent(i: int) -> str:
+    return f"table_{i}"
+
+
+def agent_names(config: RestaurantConfig) -> list[str]:
+    """``["robot", "table_0", ..., "table_{N-1}"]``: the robot first."""
+    return [ROBOT] + [table_agent(i) for i in range(config.n_tables)]
+
+
+def table_finished(coord: Coordinator, i: int) -> bool:
+    """A table agent's task is complete: cleaned, and no new party can come (M14, E1)."""
+    return coord.config.arrival_prob == 0.0 and coord.table_state_tuple(i)[4] == 0
+
+
+def robot_info(coord: Coordinator, result: StepResult | None) -> dict[str, Any]:
+    """The robot's info: the last decision's ticks, tick rewards, reading; the elapsed ticks."""
+    if result is None:
+        return {"ticks": 0, "tick": coord.tick, "tick_rewards": (), "reading": -1, "illegal": False}
+    return {"ticks": result.ticks, "tick": coord.tick, "tick_rewards": result.tick_rewards,
+            "reading": result.reading, "illegal": result.illegal}
+
+
+def check_table_action(config: RestaurantConfig, agent: str, action) -> bool:
+    """Tables cannot choose: 0 is their only action (M15 applies). True when penalized."""
+    if isinstance(action, (int, np.integer)) and not isinstance(action, bool) and action == 0:
+        return False
+    if config.illegal_action == "raise":
+        raise IllegalActionError(f"illegal action {action!r} for {agent}: a table agent's only action is 0")
+    return True

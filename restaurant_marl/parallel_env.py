@@ -1,0 +1,101 @@
+"""Waiting Tables, parallel API: every live agent acts at once (`restaurant_marl.parallel_env()`).
+
+Same agents, spaces, rewards, termination and arguments as the AEC env
+(:mod:`restaurant_marl.aec_env`); one ``step(actions)`` is one robot decision. ``actions`` must
+hold the robot's action; a table's action, when given, must be 0 (M15 for anything else).
+Agents that terminate or truncate are reported once and then leave ``agents``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.spaces import Discrete
+from pettingzoo import ParallelEnv
+
+from .agents import ROBOT, agent_names, check_table_action, robot_info, table_finished
+from .config import RestaurantConfig, make_config
+from .coordinator import Coordinator
+from .render import RENDER_MODES, Renderer
+from .spaces import robot_observation, robot_observation_space, table_observation, table_observation_space
+
+__all__ = ["parallel_env"]
+
+
+class parallel_env(ParallelEnv):
+    metadata = {"render_modes": list(RENDER_MODES), "name": "waiting_tables_v0", "render_fps": 4}
+
+    def __init__(self, render_mode: str | None = None, include_belief: bool = False,
+                 config: RestaurantConfig | None = None, **config_fields: Any) -> None:
+        self.config = make_config(config, **config_fields)
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None or one of {RENDER_MODES}")
+        self.render_mode = render_mode
+        self.include_belief = include_belief
+        self.coordinator = Coordinator(self.config)
+        self.possible_agents = agent_names(self.config)
+        self.agents = self.possible_agents[:]
+        robot_space, table_space = robot_observation_space(self.config, include_belief), \
+            table_observation_space(self.config)
+        self.observation_spaces = {a: robot_space if a == ROBOT else table_space for a in self.possible_agents}
+        self.action_spaces = {a: Discrete(self.config.n_actions if a == ROBOT else 1)
+                              for a in self.possible_agents}
+        self._renderer: Renderer | None = None
+
+    def observation_space(self, agent: str):
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str):
+        return self.action_spaces[agent]
+
+    def _observe(self, agent: str) -> dict[str, np.ndarray]:
+        if agent == ROBOT:
+            return robot_observation(self.coordinator, self.include_belief)
+        return table_observation(self.coordinator, self.possible_agents.index(agent) - 1)
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        self.coordinator.reset(seed)
+        self.agents = self.possible_agents[:]
+        infos = {a: {} for a in self.agents}
+        infos[ROBOT] = robot_info(self.coordinator, None)
+        if self.render_mode == "human":
+            self.render()
+        return {a: self._observe(a) for a in self.agents}, infos
+
+    def step(self, actions: dict[str, Any]):
+        if ROBOT not in self.agents:
+            raise RuntimeError("the episode is over: call reset() first")
+        if ROBOT not in actions:
+            raise ValueError(f"actions must hold the robot's action under {ROBOT!r}; got keys {sorted(actions)}")
+        penalized = {a: check_table_action(self.config, a, act) for a, act in actions.items()
+                     if a != ROBOT and a in self.agents}
+        result = self.coordinator.step(actions[ROBOT])
+        rewards = {ROBOT: float(result.reward)}
+        terminations, truncations = {ROBOT: result.terminated}, {ROBOT: result.truncated}
+        for agent in self.agents[1:]:
+            i = self.possible_agents.index(agent) - 1
+            rewards[agent] = float(result.table_rewards[i]) + (self.config.illegal_reward if penalized.get(agent) else 0.0)
+            terminations[agent] = result.terminated or table_finished(self.coordinator, i)
+            truncations[agent] = result.truncated
+        observations = {a: self._observe(a) for a in self.agents}
+        infos = {a: {} for a in self.agents}
+        infos[ROBOT] = robot_info(self.coordinator, result)
+        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def render(self):
+        if self.render_mode is None:
+            import gymnasium
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode=... to parallel_env()")
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.config, self.render_mode, self.metadata["render_fps"])
+        return self._renderer.render(self.coordinator)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
