@@ -1,0 +1,68 @@
+"""The reference planner: the V_h recursion of M7 over the joint belief of every table.
+
+Plain and obviously correct: every legal action, every ASK reading and arrival outcome,
+memoized on (joint belief, ticks left). Exponential in N and h; a time budget makes it report
+a timeout instead of hanging.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from restaurant_marl import BeliefState
+
+from .base import Planner, PlannerTimeout, PlanResult, best_action
+
+__all__ = ["ExhaustivePlanner"]
+
+
+class ExhaustivePlanner(Planner):
+    name = "exhaustive"
+    default_horizon = 3
+
+    def plan(self, belief: BeliefState, horizon: int | None = None) -> PlanResult:
+        h = self.horizon if horizon is None else horizon
+        start, deadline = time.perf_counter(), self._deadline()
+        memo: dict = {}
+        self._nodes = 0
+        q: dict[int, float] = {}
+        try:
+            for a in self.model.legal_actions(belief):
+                value = self._q(belief, a, h, memo, deadline)
+                if value is not None:
+                    q[a] = value
+        except PlannerTimeout:
+            action = best_action(q) if q else 0
+            return PlanResult(action, math.nan, q, self._nodes, time.perf_counter() - start, timed_out=True)
+        action = best_action(q)
+        return PlanResult(action, q[action], q, self._nodes, time.perf_counter() - start,
+                          lower=q[action], upper=q[action], depth=h)
+
+    def _q(self, b: BeliefState, a: int, h: int, memo: dict, deadline: float) -> float | None:
+        """Q_h(b, a) of M7, or None when the action does not fit in h ticks."""
+        step = self.model.step(b, a)
+        if step.ticks > h:
+            return None
+        g = self.discount
+        immediate = sum(g ** k * r for k, r in enumerate(step.tick_rewards))
+        future = sum(p * self._value(nb, h - step.ticks, memo, deadline) for p, _, nb in step.outcomes)
+        return immediate + g ** step.ticks * future
+
+    def _value(self, b: BeliefState, h: int, memo: dict, deadline: float) -> float:
+        if h == 0:
+            return 0.0
+        key = (b, h)
+        found = memo.get(key)
+        if found is not None:
+            return found
+        self._nodes += 1
+        if self._nodes % 256 == 0 and time.perf_counter() > deadline:
+            raise PlannerTimeout
+        best = -math.inf
+        for a in self.model.legal_actions(b):
+            value = self._q(b, a, h, memo, deadline)
+            if value is not None and value > best:
+                best = value
+        memo[key] = best
+        return best

@@ -1,0 +1,108 @@
+"""Memoized single-table quantities the planners share: outcomes, NOOP values, relaxed values.
+
+Everything here is one table at a time (B2: tables are independent given the robot's actions),
+keyed on the table's exact belief, so a search over many tables pays for each table once.
+"""
+
+from __future__ import annotations
+
+import math
+
+from restaurant_marl import BeliefModel, Kind, TableBelief, TableOutcome, Tick
+from restaurant_marl.belief import tick_of
+
+__all__ = ["TableSearch", "LOCAL_KINDS"]
+
+LOCAL_KINDS = (Kind.SERVE, Kind.FOOD_NOT_READY, Kind.BE_BACK, Kind.ASK)
+
+
+class TableSearch:
+    """Per-table memo tables for one discount; cheap to build, cleared per decision by the caller."""
+
+    def __init__(self, model: BeliefModel, discount: float) -> None:
+        self.model = model
+        self.table_model = model.table_model
+        self.discount = discount
+        self.max_tick_reward = 5.0 * (model.config.sat_max + 1)  # SERVE at sat' = 0 (M11)
+        self._outcomes: dict = {}
+        self._noop: dict = {}
+        self._relaxed: dict = {}
+
+    def outcome(self, tb: TableBelief, tick: Tick, ticks: int, bonus: float = 0.0, ask: bool = False) -> TableOutcome:
+        key = (tb, tick, ticks, bonus, ask)
+        found = self._outcomes.get(key)
+        if found is None:
+            found = self._outcomes[key] = self.model.table_outcome(tb, tick, ticks, bonus, ask)
+        return found
+
+    def discounted(self, rewards) -> float:
+        g, total, w = self.discount, 0.0, 1.0
+        for r in rewards:
+            total += w * r
+            w *= g
+        return total
+
+    # -- W: the value of a table left alone ------------------------------------------------
+    def noop_value(self, tb: TableBelief, ticks: int | float) -> float:
+        """W(b, R): discounted expected reward of R ticks of NOOP (``math.inf`` for R: infinite,
+        needs discount < 1). Iterates to the fixed point of the NOOP chain, then sums in closed form."""
+        key = (tb, ticks)
+        found = self._noop.get(key)
+        if found is not None:
+            return found
+        g = self.discount
+        frontier = {tb: 1.0}
+        total, weight, k = 0.0, 1.0, 0
+        while k < ticks and frontier:
+            nxt: dict[TableBelief, float] = {}
+            expected = 0.0
+            for b, p in frontier.items():
+                out = self.outcome(b, Tick.NOOP, 1)
+                expected += p * out.rewards[0]
+                for q, _, b2 in out.branches:
+                    nxt[b2] = nxt.get(b2, 0.0) + p * q
+            total += weight * expected
+            k += 1
+            if len(nxt) == 1 and nxt.keys() == frontier.keys():  # fixed point: reward repeats
+                remaining = ticks - k
+                tail = expected * (g / (1 - g) if remaining == math.inf else
+                                   (g * (1 - g ** remaining) / (1 - g) if g < 1 else remaining))
+                total += weight * tail
+                break
+            weight *= g
+            frontier = nxt
+        self._noop[key] = total
+        return total
+
+    # -- U: an admissible optimistic value of one table ---------------------------------------
+    def relaxed_value(self, tb: TableBelief, here: bool, ticks: int, options: tuple) -> float:
+        """U(b, here, R): the best value of this table alone with the robot free to leave at no
+        cost and to come back from any origin ``options`` = ((duration, distance), ...). It bounds
+        the table's contribution under every joint plan (see docs/planners.md)."""
+        if ticks <= 0:
+            return 0.0
+        key = (tb, here, ticks, options)
+        found = self._relaxed.get(key)
+        if found is not None:
+            return found
+        g = self.discount
+        best = self._continue(self.outcome(tb, Tick.NOOP, 1), here, ticks - 1, options)
+        if here:
+            n_kinds = self.model.config.n_kinds
+            for kind in LOCAL_KINDS:
+                if kind < n_kinds and self.table_model.legal(tb.obs, int(kind), True):
+                    out = self.outcome(tb, tick_of(kind), 1, ask=kind == Kind.ASK)
+                    best = max(best, self._continue(out, True, ticks - 1, options))
+            best = max(best, self.relaxed_value(tb, False, ticks, options))
+        elif not tb.empty:
+            for d, dist in options:
+                if d <= ticks:
+                    out = self.outcome(tb, Tick.TRAVEL, d, -dist / 3.0)
+                    best = max(best, self._continue(out, True, ticks - d, options))
+        self._relaxed[key] = best
+        return best
+
+    def _continue(self, out: TableOutcome, here: bool, ticks: int, options: tuple) -> float:
+        d = len(out.rewards)
+        future = sum(p * self.relaxed_value(b, here, ticks, options) for p, _, b in out.branches) if ticks else 0.0
+        return self.discounted(out.rewards) + self.discount ** d * future

@@ -1,0 +1,158 @@
+"""Planners: exactness against the literal M7 recursion, MTP against exhaustive, baselines' rules."""
+
+import numpy as np
+import pytest
+
+import brute_force
+import policies
+from restaurant_marl import NOOP, Coordinator, Kind, RestaurantConfig, encode_action
+from policies.base import best_action
+
+
+def mid_episode_beliefs(cfg, count, seed):
+    """Beliefs met in random play (biased to act), one every few decisions."""
+    rng = np.random.default_rng(seed)
+    c = Coordinator(cfg, seed=seed)
+    found = []
+    while len(found) < count:
+        if c.done:
+            c.reset()
+        legal = np.flatnonzero(c.action_mask())
+        c.step(int(rng.choice(legal[1:])) if len(legal) > 1 and rng.random() < 0.8 else 0)
+        if rng.random() < 0.3:
+            found.append(c.belief_state())
+    return found
+
+
+CASES = [  # (config, horizons, beliefs)
+    (RestaurantConfig(n_tables=1), (1, 2, 3, 4), 6),
+    (RestaurantConfig(n_tables=2, enable_ask=True), (1, 2, 3, 4), 5),
+    (RestaurantConfig(n_tables=3, goto_accrues_wait_penalty=True), (2, 3, 4), 4),
+    (RestaurantConfig(n_tables=3, enable_ask=True, goto_accrues_wait_penalty=True, time_max=7), (2, 3), 4),
+    (RestaurantConfig(n_tables=4), (2, 3, 4), 3),
+    (RestaurantConfig(n_tables=4, enable_ask=True, initial_satisfaction=(0, 0, 0.2, 0.3, 0.3, 0.2)), (2, 3), 2),
+]
+IDS = ["N1", "N2-ask", "N3-accrue", "N3-ask-accrue-odd", "N4", "N4-ask"]
+
+
+def close(a, b):
+    return abs(a - b) <= 1e-9 * max(1.0, abs(b))
+
+
+@pytest.mark.parametrize("cfg,horizons,count", CASES, ids=IDS)
+def test_M7_exhaustive_and_mtp_equal_the_brute_force(cfg, horizons, count):
+    model = policies.make("random", cfg).model
+    for k, belief in enumerate(mid_episode_beliefs(cfg, count, seed=k_seed(cfg))):
+        for h in horizons:
+            truth = brute_force.value(model, belief, h, 0.95)
+            ex = policies.make("exhaustive", cfg, horizon=h).plan(belief)
+            mtp = policies.make("mtp", cfg, horizon=h).plan(belief)
+            assert close(ex.value, truth), (k, h, ex.value, truth)
+            assert close(mtp.value, truth), (k, h, mtp.value, truth)
+            assert mtp.action == ex.action, (k, h, mtp.q_values, ex.q_values)
+            q_truth = {a: brute_force.q_value(model, belief, a, h, 0.95) for a in model.legal_actions(belief)}
+            assert ex.action == best_action({a: q for a, q in q_truth.items() if q is not None})
+
+
+def k_seed(cfg):
+    return cfg.n_tables * 7 + int(cfg.enable_ask) * 3 + int(cfg.goto_accrues_wait_penalty)
+
+
+def test_M7_discount_one_and_arrivals_exact():
+    cfg = RestaurantConfig(n_tables=2, arrival_prob=0.3, time_max=6)
+    model = policies.make("random", cfg).model
+    for belief in mid_episode_beliefs(cfg, 4, seed=5):
+        for gamma in (1.0, 0.9):
+            truth = brute_force.value(model, belief, 3, gamma)
+            mtp = policies.make("mtp", cfg, horizon=3, discount=gamma).plan(belief)
+            ex = policies.make("exhaustive", cfg, horizon=3, discount=gamma).plan(belief)
+            assert close(mtp.value, truth) and close(ex.value, truth) and mtp.action == ex.action
+
+
+def test_mtp_expands_fewer_nodes_than_exhaustive_at_n6():
+    cfg = RestaurantConfig(n_tables=6)
+    belief = mid_episode_beliefs(cfg, 1, seed=3)[0]
+    ex = policies.make("exhaustive", cfg, horizon=3).plan(belief)
+    mtp = policies.make("mtp", cfg, horizon=3).plan(belief)
+    assert close(mtp.value, ex.value) and mtp.action == ex.action
+    assert mtp.nodes < ex.nodes
+
+
+def test_exhaustive_time_budget_reports_a_timeout():
+    cfg = RestaurantConfig(n_tables=8)
+    belief = mid_episode_beliefs(cfg, 1, seed=1)[0]
+    result = policies.make("exhaustive", cfg, horizon=6, time_budget=0.05).plan(belief)
+    assert result.timed_out and result.seconds < 5
+    assert policies.make("mtp", cfg, horizon=6, time_budget=1e-4).plan(belief).timed_out
+
+
+# -- baselines -------------------------------------------------------------------------------
+def test_fcfs_goes_to_the_longest_waiting_table_then_serves():
+    cfg = RestaurantConfig()
+    c = Coordinator(cfg, seed=0)
+    fcfs = policies.make("fcfs", cfg)
+    c.step(encode_action(cfg, Kind.GOTO, 1))  # every table waits 2 ticks; robot at table 1
+    c.step(encode_action(cfg, Kind.SERVE, 1))  # table 1's tq resets: tables 0 and 2 waited longest
+    assert fcfs.act_belief(c.belief_state()) == encode_action(cfg, Kind.GOTO, 0)
+    c.step(encode_action(cfg, Kind.GOTO, 0))
+    assert fcfs.act_belief(c.belief_state()) == encode_action(cfg, Kind.SERVE, 0)
+
+
+def test_fcfs_says_food_not_ready_and_noops_when_nothing_pends():
+    cfg = RestaurantConfig(n_tables=1, table_positions=((1, 0),))
+    c = Coordinator(cfg, seed=0)
+    fcfs = policies.make("fcfs", cfg)
+    for a in (encode_action(cfg, Kind.GOTO, 0), encode_action(cfg, Kind.SERVE, 0), encode_action(cfg, Kind.SERVE, 0)):
+        c.step(a)
+    assert fcfs.act_belief(c.belief_state()) == encode_action(cfg, Kind.FOOD_NOT_READY, 0)
+    while c.table_state(0)["request"] != 5:
+        c.step(fcfs.act_belief(c.belief_state()))
+    assert c.table_state(0)["water"] == 1 and fcfs.act_belief(c.belief_state()) == NOOP  # drinking: not pending
+
+
+def test_greedy_takes_the_best_next_decision():
+    cfg = RestaurantConfig()
+    greedy = policies.make("greedy", cfg)
+    c = Coordinator(cfg, seed=0)
+    c.step(encode_action(cfg, Kind.GOTO, 0))
+    b = c.belief_state()
+    model = greedy.model
+    q = {a: sum(0.95 ** k * r for k, r in enumerate(model.step(b, a).tick_rewards)) for a in model.legal_actions(b)}
+    assert greedy.act_belief(b) == max(q, key=lambda a: (q[a], -a)) == encode_action(cfg, Kind.SERVE, 0)
+
+
+def test_random_policy_is_legal_and_seeded():
+    cfg = RestaurantConfig(enable_ask=True)
+    b = mid_episode_beliefs(cfg, 1, seed=2)[0]
+    p, q = policies.make("random", cfg, seed=3), policies.make("random", cfg, seed=3)
+    picks = [p.act_belief(b) for _ in range(50)]
+    assert picks == [q.act_belief(b) for _ in range(50)]
+    mask = p.model.action_mask(b)
+    assert all(mask[a] for a in picks) and len(set(picks)) > 1
+
+
+# -- the policy interface -------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["fcfs", "greedy", "mtp"])
+def test_act_tracks_the_exact_belief_from_observations(name):
+    import restaurant_marl
+    cfg = RestaurantConfig(n_tables=2, enable_ask=True, arrival_prob=0.2, max_ticks=60)
+    env = restaurant_marl.RobotEnv(config=cfg)
+    policy = policies.make(name, cfg, **({"horizon": 2} if name == "mtp" else {}))
+    obs, info = env.reset(seed=4)
+    policy.reset()
+    done = False
+    while not done:
+        action = policy.act(obs, info)
+        assert policy.tracker.belief == env.coordinator.belief_state()
+        obs, _, term, trunc, info = env.step(action)
+        done = term or trunc
+
+
+def test_make_refuses_unknown_names_and_parameters():
+    with pytest.raises(ValueError, match="available: random, fcfs"):
+        policies.make("dijkstra")
+    with pytest.raises(ValueError, match="no parameter.*depth"):
+        policies.make("mtp", depth=3)
+    with pytest.raises(ValueError, match="horizon"):
+        policies.make("mtp", horizon=0)
+    assert policies.available()["mtp"]["parameters"]["horizon"] == policies.MTPPlanner.default_horizon
