@@ -15,9 +15,10 @@ from .base import Planner, PlanResult, Policy
 from .baselines import FCFSPolicy, GreedyPolicy, RandomPolicy
 from .exhaustive import ExhaustivePlanner
 from .mtp import MTPPlanner
+from .adaptive import AdaptiveMTPPlanner
 
 __all__ = ["make", "available", "Policy", "Planner", "PlanResult", "RandomPolicy", "FCFSPolicy",
-           "GreedyPolicy", "ExhaustivePlanner", "MTPPlanner", "REGISTRY"]
+           "GreedyPolicy", "ExhaustivePlanner", "MTPPlanner", "AdaptiveMTPPlanner", "REGISTRY"]
 
 REGISTRY: dict[str, type[Policy]] = {
     "random": RandomPolicy,
@@ -25,6 +26,7 @@ REGISTRY: dict[str, type[Policy]] = {
     "greedy": GreedyPolicy,
     "exhaustive": ExhaustivePlanner,
     "mtp": MTPPlanner,
+    "mtp-adaptive": AdaptiveMTPPlanner,
 }
 
 

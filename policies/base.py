@@ -23,8 +23,9 @@ __all__ = ["Policy", "Planner", "PlanResult", "best_action", "tie_tolerance"]
 class PlanResult(NamedTuple):
     """A planner's answer: the action, its value (M7, discounted over ``horizon`` ticks) and statistics.
 
-    ``q_values`` maps each evaluated first action to its value. ``lower`` / ``upper`` bound the
-    value when the planner reports bounds (adaptive), otherwise both equal ``value``.
+    ``q_values`` maps each evaluated first action to its value (a lower bound for ``mtp-adaptive``,
+    whose ``q_upper`` holds every first action's upper bound). ``lower`` / ``upper`` bound the
+    optimal value; exact planners report both equal to ``value``.
     """
 
     action: int
@@ -36,6 +37,12 @@ class PlanResult(NamedTuple):
     lower: float = math.nan
     upper: float = math.nan
     depth: int = 0
+    q_upper: dict[int, float] | None = None
+
+    @property
+    def gap(self) -> float:
+        """``upper - lower``: 0 when the value is exact."""
+        return self.upper - self.lower
 
 
 def tie_tolerance(value: float) -> float:

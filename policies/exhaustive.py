@@ -18,6 +18,8 @@ __all__ = ["ExhaustivePlanner"]
 
 
 class ExhaustivePlanner(Planner):
+    """The reference: M7's recursion over the whole joint belief, memoized; exponential in N and h."""
+
     name = "exhaustive"
     default_horizon = 3
 

@@ -36,20 +36,30 @@ class GainSearch:
     ``target`` is the horizon the values count (W over the remaining target ticks); ``depth``
     is how far the search branches. At the depth limit a node's gain is 0 (``leaf="noop"``: the
     plan then leaves everyone alone, a lower bound) or its upper bound (``leaf="bound"``).
+    A node is ``(t, robot cell, explicit)``: ``explicit`` maps the tables a plan has touched (or
+    whose NOOP chain branched, with arrivals) to their beliefs; every other table is its NOOP
+    chain at tick ``t``.
     """
 
     def __init__(self, planner: "MTPPlanner", root: BeliefState, target: int | float, depth: int,
                  leaf: str = "noop", deadline: float = math.inf, tables: TableSearch | None = None) -> None:
-        self.cfg = planner.config
+        self.cfg = cfg = planner.config
         self.g = planner.discount
         self.tables = tables or TableSearch(planner.model, planner.discount)
         self.root, self.target, self.depth, self.leaf = root, target, depth, leaf
         self.deadline = deadline
         self.nodes = 0
+        self.n = cfg.n_tables
         self._memo: dict = {}
-        self._chains: list[list[TableBelief]] = [[tb] for tb in root.tables]
-        self._options = tuple(self._goto_options(i) for i in range(self.cfg.n_tables))
+        self._chains: list[list[TableBelief | None]] = [[tb] for tb in root.tables]
+        self._options = tuple(self._goto_options(i) for i in range(self.n))
         self._relax_cap = planner.relax_cap
+        self._may_branch = cfg.arrival_prob > 0  # only arrivals make a NOOP chain branch
+        self._cell_table = {cell: i for i, cell in enumerate(cfg.table_positions)}
+        self._n_kinds = cfg.n_kinds
+        self._implicit_gains: dict[int, list[tuple[float, int]]] = {}
+        self._decoded = [decode_action(cfg, a) for a in range(cfg.n_actions)]
+        self._trips: dict[tuple, tuple[int, float]] = {}
 
     # -- per-table pieces -----------------------------------------------------------------
     def _goto_options(self, i: int) -> tuple:
@@ -77,33 +87,70 @@ class GainSearch:
             chain.append(out.branches[0][2] if len(out.branches) == 1 else None)
         return chain[t]
 
+    def belief(self, i: int, t: int, explicit: dict[int, TableBelief]) -> TableBelief:
+        found = explicit.get(i)
+        return found if found is not None else self.chain(i, t)
+
     def remaining(self, t: int) -> int | float:
         return self.target - t
 
+    def _table_gain(self, b: TableBelief, here: bool, tau, i: int) -> float:
+        """An upper bound on what touching table i can add over leaving it alone, ``U_i - W_i``."""
+        if tau <= self._relax_cap:
+            return self.tables.relaxed_value(b, here, tau, self._options[i]) - self.tables.noop_value(b, tau)
+        return max(0.0, -self.tables.noop_value(b, tau))  # long tails: see gain_bound
+
+    def _implicit(self, t: int) -> list[tuple[float, int]]:
+        """Gains of every table left alone until tick t (robot away), best first."""
+        found = self._implicit_gains.get(t)
+        if found is None:
+            tau = self.remaining(t)
+            found = sorted(((self._table_gain(b, False, tau, i), i) for i in range(self.n)
+                            if (b := self.chain(i, t)) is not None), reverse=True)
+            self._implicit_gains[t] = found
+        return found
+
     def gain_bound(self, t: int, robot, explicit: dict[int, TableBelief]) -> float:
-        """An upper bound on the gain of any plan from this node (module docstring, (b))."""
+        """An upper bound on the gain of any plan from this node (module docstring, (b)).
+
+        Up to ``relax_cap`` ticks: the ``tau`` largest ``U_i - W_i``. Longer: one table is acted
+        on per tick, so the touched tables earn at most ``max_tick_reward`` per tick in all,
+        while each untouched one earns its ``W`` (<= 0 under NOOP): the gain is at most that
+        reward bound plus the ``tau`` largest ``-W_i``.
+        """
         tau = self.remaining(t)
         if tau <= 0:
             return 0.0
-        beliefs = [explicit[i] if i in explicit else self.chain(i, t) for i in range(self.cfg.n_tables)]
-        if tau <= self._relax_cap:
-            gains = (self.tables.relaxed_value(b, robot == self.cfg.table_positions[i], tau, self._options[i])
-                     - self.tables.noop_value(b, tau) for i, b in enumerate(beliefs))
-            return sum(heapq.nlargest(int(min(tau, len(beliefs))), gains))
-        # long tails: one table is acted on per tick, so the touched tables earn at most
-        # max_tick_reward per tick in all; untouched ones earn their W (<= 0 under NOOP).
-        g = self.g
-        span = (1 - g ** tau) / (1 - g) if g < 1 else tau
-        lost = (max(0.0, -self.tables.noop_value(b, tau)) for b in beliefs)
-        count = len(beliefs) if tau == math.inf else int(min(tau, len(beliefs)))
-        return self.tables.max_tick_reward * span + sum(heapq.nlargest(count, lost))
+        k = self.n if tau == math.inf else int(min(tau, self.n))
+        here_table = self._cell_table.get(robot)
+        special = dict.fromkeys(explicit)
+        if here_table is not None:
+            special[here_table] = None
+        gains = [self._table_gain(self.belief(i, t, explicit), i == here_table, tau, i) for i in special]
+        taken = 0
+        for gain, i in self._implicit(t):
+            if taken == k:
+                break
+            if i not in special:
+                gains.append(gain)
+                taken += 1
+        total = sum(heapq.nlargest(k, gains))
+        if tau > self._relax_cap:
+            g = self.g
+            total += self.tables.max_tick_reward * ((1 - g ** tau) / (1 - g) if g < 1 else tau)
+        return total
 
     # -- the search -------------------------------------------------------------------------
-    def root_q(self, tol_prune: bool = True) -> tuple[dict[int, float], float]:
-        """Q-values (gains) of the root actions that could be best; and sum_i W_i."""
+    def root_q(self) -> tuple[dict[int, float], float]:
+        """Gains of the root actions that could be best (the rest are pruned); and sum_i W_i."""
         base = sum(self.tables.noop_value(tb, self.target) for tb in self.root.tables)
-        q = self._expand(0, self.root.robot, {}, root=True)
-        return q, base
+        return self._expand(0, self.root.robot, {}, root=True), base
+
+    def root_all(self) -> dict[int, float]:
+        """Upper bounds on the gain of every root action: the explored ones exactly as searched,
+        the pruned ones by their optimistic bound (both are valid upper bounds with ``leaf="bound"``)."""
+        q = self._expand(0, self.root.robot, {}, root=True, keep_bounds=True)
+        return q
 
     def gain(self, t: int, robot, explicit: dict[int, TableBelief]) -> float:
         if self.remaining(t) <= 0:
@@ -113,53 +160,74 @@ class GainSearch:
         key = (t, robot, tuple(sorted(explicit.items())))
         found = self._memo.get(key)
         if found is None:
-            q = self._expand(t, robot, explicit, root=False)
-            found = self._memo[key] = max(q.values())
+            found = self._memo[key] = max(self._expand(t, robot, explicit, root=False).values())
         return found
 
-    def _expand(self, t: int, robot, explicit: dict[int, TableBelief], root: bool) -> dict[int, float]:
+    def _expand(self, t: int, robot, explicit: dict[int, TableBelief], root: bool,
+                keep_bounds: bool = False) -> dict[int, float]:
+        """Q-gains of the actions at a node, best bound first, stopping when no bound can win.
+
+        With ``keep_bounds`` the pruned actions are reported too, by their optimistic bound."""
         self.nodes += 1
-        if self.nodes % 128 == 0 and time.perf_counter() > self.deadline:
+        if self.nodes % 64 == 0 and time.perf_counter() > self.deadline:
             raise PlannerTimeout
-        beliefs = BeliefState(robot, tuple(explicit[i] if i in explicit else self.chain(i, t)
-                                           for i in range(self.cfg.n_tables)))
-        candidates = []
-        for a in self._legal(beliefs):
-            move = self._move(t, robot, explicit, beliefs, a)
-            if move is not None:
-                candidates.append(move)
+        candidates = [m for a in self._legal(t, robot, explicit)
+                      if (m := self._move(t, robot, explicit, a)) is not None]
         candidates.sort(key=lambda m: (-m[0], m[1]))
         q: dict[int, float] = {}
         best = -math.inf
         for optimistic, a, delta, d, children in candidates:
-            if optimistic < best - (tie_tolerance(best) if root else 0.0) or (not root and optimistic <= best):
+            if optimistic < best - tie_tolerance(best) if root else optimistic <= best:
+                if keep_bounds:
+                    q[a] = optimistic
+                    continue
                 break
             future = sum(p * self.gain(t + d, r, ex) for p, r, ex in children)
             q[a] = delta + self.g ** d * future
             best = max(best, q[a])
         return q
 
-    def _legal(self, beliefs: BeliefState) -> list[int]:
-        return self.tables.model.legal_actions(beliefs)
+    def _legal(self, t: int, robot, explicit: dict[int, TableBelief]) -> list[int]:
+        """The legal actions (M5) without building the joint belief."""
+        k, actions = self._n_kinds, [0]
+        here_table = self._cell_table.get(robot)
+        for i in range(self.n):
+            b = self.belief(i, t, explicit)
+            if i == here_table:
+                legal = self.tables.table_model.legal_kinds(b.obs, True)
+                actions.extend(1 + i * k + kind for kind in range(k) if legal[kind])
+            elif not b.empty:
+                actions.append(1 + i * k)
+        return actions
 
-    def _move(self, t, robot, explicit, beliefs, a):
+    def _trip(self, robot, j: int) -> tuple[int, float]:
+        """GOTO(j)'s ticks and first-tick reward from ``robot`` (M6, M11), cached."""
+        key = (robot, j)
+        found = self._trips.get(key)
+        if found is None:
+            cell = self.cfg.table_positions[j]
+            found = self._trips[key] = (goto_duration(self.cfg, robot, cell), -manhattan(robot, cell) / 3.0)
+        return found
+
+    def _move(self, t, robot, explicit, a):
         """(optimistic gain, action, delta, ticks, children) for action a, or None if it does not fit."""
         cfg, tau = self.cfg, self.remaining(t)
-        kind, j = decode_action(cfg, a)
-        d = goto_duration(cfg, robot, cfg.table_positions[j]) if kind == Kind.GOTO else 1
+        kind, j = self._decoded[a]
+        d, bonus = self._trip(robot, j) if kind == Kind.GOTO else (1, 0.0)
         if d > tau:
             return None
         outcomes, delta = [], 0.0
-        for i, tb in enumerate(beliefs.tables):
-            if i == j:
-                bonus = -manhattan(robot, cfg.table_positions[j]) / 3.0 if kind == Kind.GOTO else 0.0
-                out = self.tables.outcome(tb, tick_of(kind), d, bonus, ask=kind == Kind.ASK)
-                after = sum(p * self.tables.noop_value(b, tau - d) for p, _, b in out.branches)
-                delta = (self.tables.discounted(out.rewards) + self.g ** d * after
-                         - self.tables.noop_value(tb, tau))
-                outcomes.append((i, out.branches))
-            elif i in explicit or self.chain(i, t + d) is None:
-                outcomes.append((i, self.tables.outcome(tb, Tick.NOOP, d).branches))
+        if j is not None:
+            tb = self.belief(j, t, explicit)
+            out = self.tables.outcome(tb, tick_of(kind), d, bonus, ask=kind == Kind.ASK)
+            after = sum(p * self.tables.noop_value(b, tau - d) for p, _, b in out.branches)
+            delta = self.tables.discounted(out.rewards) + self.g ** d * after - self.tables.noop_value(tb, tau)
+            outcomes.append((j, out.branches))
+        others = (i for i in range(self.n) if i in explicit or self.chain(i, t + d) is None) \
+            if self._may_branch else explicit
+        for i in others:
+            if i != j:
+                outcomes.append((i, self.tables.outcome(self.belief(i, t, explicit), Tick.NOOP, d).branches))
         new_robot = cfg.table_positions[j] if kind == Kind.GOTO else robot
         children = []
         for combo in itertools.product(*(branches for _, branches in outcomes)):
@@ -168,13 +236,11 @@ class GainSearch:
                 p *= q
                 child[i] = b
             children.append((p, new_robot, child))
-        optimistic = delta + self.g ** d * sum(p * self._bound_or_zero(t + d, r, ex) for p, r, ex in children)
+        if t + d >= self.depth and self.leaf == "noop":
+            optimistic = delta
+        else:
+            optimistic = delta + self.g ** d * sum(p * self.gain_bound(t + d, r, ex) for p, r, ex in children)
         return optimistic, a, delta, d, children
-
-    def _bound_or_zero(self, t, robot, explicit) -> float:
-        if t >= self.depth and self.leaf == "noop":
-            return 0.0
-        return self.gain_bound(t, robot, explicit)
 
 
 class MTPPlanner(Planner):
@@ -185,7 +251,7 @@ class MTPPlanner(Planner):
     """
 
     name = "mtp"
-    default_horizon = 4
+    default_horizon = 10  # the largest whose slowest decision stays under 0.5 s at N = 3 (docs/planners.md)
 
     def __init__(self, config, horizon: int | None = None, discount: float = 0.95,
                  time_budget: float | None = None, relax_cap: int = 6, seed: int | None = None) -> None:

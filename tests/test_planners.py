@@ -156,3 +156,38 @@ def test_make_refuses_unknown_names_and_parameters():
     with pytest.raises(ValueError, match="horizon"):
         policies.make("mtp", horizon=0)
     assert policies.available()["mtp"]["parameters"]["horizon"] == policies.MTPPlanner.default_horizon
+
+
+# -- mtp-adaptive ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("cfg", [RestaurantConfig(n_tables=2), RestaurantConfig(n_tables=3, enable_ask=True),
+                                 RestaurantConfig(n_tables=3, goto_accrues_wait_penalty=True)],
+                         ids=["N2", "N3-ask", "N3-accrue"])
+def test_adaptive_bounds_bracket_the_value_and_separation_gives_the_optimal_action(cfg):
+    for belief in mid_episode_beliefs(cfg, 4, seed=11):
+        for target in (3, 5):
+            ex = policies.make("exhaustive", cfg, horizon=target).plan(belief)
+            for depth in (1, 2, target):
+                ad = policies.make("mtp-adaptive", cfg, horizon=target, max_depth=depth, time_budget=60).plan(belief)
+                tol = 1e-9 * max(1.0, abs(ex.value))
+                assert ad.lower <= ex.value + tol and ex.value <= ad.upper + tol, (depth, ad, ex.value)
+                separated = all(ad.lower >= u for a, u in ad.q_upper.items() if a != ad.action)
+                assert set(ad.q_upper) == {a for a, q in ex.q_values.items()}  # every first action bounded
+                for a, q in ex.q_values.items():
+                    assert q <= ad.q_upper[a] + tol
+                    assert a not in ad.q_values or ad.q_values[a] <= q + tol
+                if ad.depth == target:
+                    assert close(ad.lower, ex.value) and close(ad.upper, ex.value)
+                if separated:
+                    assert ad.action == ex.action
+
+
+def test_adaptive_infinite_horizon_reports_a_bracket():
+    cfg = RestaurantConfig()
+    for belief in mid_episode_beliefs(cfg, 2, seed=4):
+        ad = policies.make("mtp-adaptive", cfg, horizon=None, max_depth=3, time_budget=5).plan(belief)
+        assert np.isfinite(ad.lower) and np.isfinite(ad.upper) and ad.lower <= ad.upper
+        assert policies.make("random", cfg).model.action_mask(belief)[ad.action]
+    with pytest.raises(ValueError, match="infinite"):
+        policies.make("mtp-adaptive", RestaurantConfig(arrival_prob=0.1), horizon=None)
+    with pytest.raises(ValueError, match="infinite"):
+        policies.make("mtp-adaptive", cfg, horizon=None, discount=1.0)

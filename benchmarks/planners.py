@@ -1,0 +1,81 @@
+"""Seconds per decision of `exhaustive` and `mtp` on the same beliefs, with value equality and speedup.
+
+    python benchmarks/planners.py [--tables 2,3,4,6,8,12,20] [--horizons 2,3,4,6] [--beliefs 3]
+                                  [--budget 60]
+
+Beliefs come from seeded random play of the default restaurant with N tables (the same beliefs
+for both planners). `exhaustive` gets a time budget per decision; beyond it the row says
+"timeout" and the speedup is a lower bound (">").
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from machine import describe
+import policies
+from restaurant_marl import Coordinator, RestaurantConfig
+
+
+def beliefs(n_tables: int, count: int, seed: int = 0):
+    cfg = RestaurantConfig(n_tables=n_tables)
+    rng = np.random.default_rng(seed)
+    c = Coordinator(cfg, seed=seed)
+    out = []
+    for _ in range(count):
+        for _ in range(int(rng.integers(3, 3 + 2 * n_tables))):
+            legal = np.flatnonzero(c.action_mask())
+            c.step(int(rng.choice(legal[1:])) if len(legal) > 1 and rng.random() < 0.85 else 0)
+            if c.done:
+                c.reset()
+        out.append(c.belief_state())
+    return cfg, out
+
+
+def timed(planner, belief):
+    start = time.perf_counter()
+    result = planner.plan(belief)
+    return result, time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tables", default="2,3,4,6,8,12,20")
+    parser.add_argument("--horizons", default="2,3,4,6")
+    parser.add_argument("--beliefs", type=int, default=3)
+    parser.add_argument("--budget", type=float, default=60.0, help="exhaustive seconds per decision")
+    args = parser.parse_args()
+    print(f"machine: {describe()}")
+    print(f"mean seconds per decision over {args.beliefs} beliefs per N; discount 0.95")
+    print(f"{'N':>3} {'h':>2} {'exhaustive s':>13} {'mtp s':>9} {'mtp max s':>9} {'speedup':>9} {'values':>8}")
+    for n in (int(x) for x in args.tables.split(",")):
+        cfg, bs = beliefs(n, args.beliefs, seed=n)
+        for h in (int(x) for x in args.horizons.split(",")):
+            ex = policies.make("exhaustive", cfg, horizon=h, time_budget=args.budget)
+            mtp = policies.make("mtp", cfg, horizon=h)
+            ex_times, mtp_times, equal, timeout = [], [], True, False
+            for b in bs:
+                r_m, t_m = timed(mtp, b)
+                mtp_times.append(t_m)
+                if timeout:
+                    continue
+                r_e, t_e = timed(ex, b)
+                ex_times.append(t_e)
+                if r_e.timed_out:
+                    timeout = True
+                    continue
+                equal &= abs(r_e.value - r_m.value) <= 1e-9 * max(1, abs(r_e.value)) and r_e.action == r_m.action
+            m_mean = float(np.mean(mtp_times))
+            e_mean = float(np.mean(ex_times))
+            ex_text = f"timeout>{args.budget:g}" if timeout else f"{e_mean:.4f}"
+            speed = (">" if timeout else "") + f"{(args.budget if timeout else e_mean) / m_mean:,.0f}x"
+            check = "n/a" if timeout else ("equal" if equal else "DIFFER")
+            print(f"{n:>3} {h:>2} {ex_text:>13} {m_mean:>9.4f} {max(mtp_times):>9.4f} {speed:>9} {check:>8}",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
