@@ -65,11 +65,6 @@ def action_name(config: RestaurantConfig, action: int) -> str:
     return "NOOP" if kind is None else f"{kind.name}({table})"
 
 
-def _table_obs_legal(config: RestaurantConfig, robot, observations, kind: int, table: int) -> bool:
-    here = tuple(robot) == config.table_positions[table]
-    return TableModel.legal(observations[table], kind, here)
-
-
 def action_mask(config: RestaurantConfig, robot, observations, model: TableModel | None = None) -> np.ndarray:
     """The legal actions (M5) as an ``np.int8`` vector of length ``n_actions``.
 
@@ -83,18 +78,23 @@ def action_mask(config: RestaurantConfig, robot, observations, model: TableModel
     return np.array(row, dtype=np.int8)
 
 
-def illegal_reason(config: RestaurantConfig, robot, observations, action) -> str | None:
+def illegal_reason(config: RestaurantConfig, robot, observations, action,
+                   model: TableModel | None = None) -> str | None:
     """Why ``action`` is illegal here (M5, M15), or ``None`` when it is legal."""
     if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
         return f"action {action!r} is not an int"
     action = int(action)
     if not 0 <= action < config.n_actions:
         return f"action {action} is out of range 0 .. {config.n_actions - 1}"
-    kind, table = decode_action(config, action)
-    if kind is None or _table_obs_legal(config, robot, observations, int(kind), table):
+    if action == NOOP:
         return None
-    obs = observations[table]
+    table, kind = divmod(action - 1, config.n_kinds)
     here = tuple(robot) == config.table_positions[table]
+    legal = (model.legal_kinds(observations[table], here)[kind] if model is not None
+             else TableModel.legal(observations[table], kind, here))
+    if legal:
+        return None
+    kind, obs = Kind(kind), observations[table]
     if kind == Kind.GOTO:
         return "the robot is already at that table" if here else "the table is empty"
     if not here:

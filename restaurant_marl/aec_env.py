@@ -113,6 +113,7 @@ class raw_env(AECEnv):
         self.infos = {a: {} for a in self.agents}
         self.infos[ROBOT] = robot_info(self.coordinator, None)
         self.agent_selection = ROBOT
+        self._rewards_dirty = False
         self._last = None
         self._robot_obs = None
         if self.render_mode == "human":
@@ -130,20 +131,33 @@ class raw_env(AECEnv):
         if self.terminations[agent] or self.truncations[agent]:
             self._was_dead_step(action)
             return
-        # validate (M15 may raise) before anything changes
-        result = self.coordinator.step(action) if agent == ROBOT else check_table_action(self.config, agent, action)
+        if agent != ROBOT:
+            self._table_step(agent, action)
+            return
+        result = self.coordinator.step(action)  # M15 may raise here, before anything changes
         self._cumulative_rewards[agent] = 0.0
-        self._clear_rewards()
-        if agent == ROBOT:
-            self._robot_step(result)
-        elif result:
-            self.rewards[agent] = self.config.illegal_reward
+        self._robot_step(result)
         self._accumulate_rewards()
+        self._rewards_dirty = True
         self.agent_selection = self._next_live(agent)
         self._deads_step_first()
 
+    def _table_step(self, agent: str, action) -> None:
+        """A table's turn: it observed its ticks already; nobody can die on it."""
+        penalized = check_table_action(self.config, agent, action)
+        self._cumulative_rewards[agent] = 0.0
+        if self._rewards_dirty:
+            self._clear_rewards()
+            self._rewards_dirty = False
+        if penalized:
+            self.rewards[agent] = self.config.illegal_reward
+            self._accumulate_rewards()
+            self._rewards_dirty = True
+        self.agent_selection = self._next_live(agent)
+
     def _robot_step(self, result: StepResult) -> None:
         self._last, self._robot_obs = result, None
+        self._clear_rewards()
         self.rewards[ROBOT] = float(result.reward)
         for i, r in enumerate(result.table_rewards):
             agent = table_agent(i)

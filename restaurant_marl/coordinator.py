@@ -131,7 +131,7 @@ class Coordinator:
         if self.done:
             raise RuntimeError("the episode is over (terminated or truncated): call reset() first")
         cfg = self.config
-        reason = illegal_reason(cfg, self._robot, self.observations(), action)
+        reason = illegal_reason(cfg, self._robot, self.observations(), action, self.table_model)
         if reason is not None and cfg.illegal_action == "raise":
             raise_illegal(cfg, action, reason, self.action_mask())
         illegal = reason is not None

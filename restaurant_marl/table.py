@@ -99,6 +99,7 @@ class TableModel:
         self._cache: dict[tuple[Obs, int], Transition] = {}
         self._moves_cache: dict[tuple[bool, int], tuple] = {}
         self._legal_cache: dict[tuple[Obs, bool], tuple[bool, ...]] = {}
+        self._reward_cache: dict[tuple, tuple[tuple[float, ...], ...]] = {}
         self.ask_likelihood = self._ask_likelihood()
 
     # -- M9 + M10: the observed part -------------------------------------------------
@@ -163,14 +164,28 @@ class TableModel:
             rows.append(tuple((s2, q) for s2, q in outcomes if q > 0.0))
         return tuple(rows)
 
-    def _reward_row(self, obs: Obs, tick: Tick, s: int) -> tuple[float, ...]:
-        """Reward of the tick for pre-sat ``s`` and every sat' (M11)."""
+    def _rewards(self, obs: Obs, tick: Tick) -> tuple[tuple[float, ...], ...]:
+        """``reward[s][s']`` of the tick (M11); it depends on obs only through waiting and t."""
         cfg = self.config
         if obs[REQUEST] == 0 or (tick == Tick.TRAVEL and not cfg.goto_accrues_wait_penalty):
+            key = ("zero",)
+        elif tick == Tick.SERVE:
+            key = ("serve",)
+        else:
+            key = ("wait", is_waiting(obs), min(obs[TQ], cfg.penalty_time_cap))
+        found = self._reward_cache.get(key)
+        if found is None:
+            found = self._reward_cache[key] = tuple(self._reward_row(key, s) for s in range(self.n_sat))
+        return found
+
+    def _reward_row(self, key: tuple, s: int) -> tuple[float, ...]:
+        """Reward of the tick for pre-sat ``s`` and every sat' (M11)."""
+        cfg = self.config
+        if key[0] == "zero":
             return (0.0,) * self.n_sat
-        if tick == Tick.SERVE:
+        if key[0] == "serve":
             return tuple(5.0 * (cfg.sat_max - s2 + 1) for s2 in range(self.n_sat))
-        waiting, t = is_waiting(obs), min(obs[TQ], cfg.penalty_time_cap)
+        _, waiting, t = key
         bases, row = cfg.penalty_bases, []
         for s2 in range(self.n_sat):
             if waiting and s2 < len(bases):
@@ -190,7 +205,7 @@ class TableModel:
         tick = Tick(tick)
         next_obs, up, drop = self._observed_tick(obs, tick)
         moves = self._moves(up, drop)
-        reward = tuple(self._reward_row(obs, tick, s) for s in range(self.n_sat))
+        reward = self._rewards(obs, tick)
         expected = tuple(sum(p * reward[s][s2] for s2, p in moves[s]) for s in range(self.n_sat))
         keeps_sat = drop == 0 and not (up and any(self._p_up))
         found = Transition(next_obs, up, drop, moves, reward, expected, keeps_sat)
