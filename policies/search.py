@@ -85,7 +85,6 @@ class TableSearch:
         found = self._relaxed.get(key)
         if found is not None:
             return found
-        g = self.discount
         best = self._continue(self.outcome(tb, Tick.NOOP, 1), here, ticks - 1, options)
         if here:
             n_kinds = self.model.config.n_kinds

@@ -64,7 +64,7 @@ from pettingzoo.utils import wrappers
 from .agents import ROBOT, agent_names, check_table_action, robot_info, table_agent, table_finished
 from .config import RestaurantConfig, make_config
 from .coordinator import Coordinator, StepResult
-from .render import RENDER_MODES, Renderer
+from .render import RENDER_MODES, RenderMixin, check_render_mode
 from .spaces import robot_observation, robot_observation_space, table_observation, table_observation_space
 
 __all__ = ["env", "raw_env"]
@@ -74,7 +74,7 @@ def env(**kwargs: Any) -> AECEnv:
     return wrappers.OrderEnforcingWrapper(raw_env(**kwargs))
 
 
-class raw_env(AECEnv):
+class raw_env(RenderMixin, AECEnv):
     metadata = {"render_modes": list(RENDER_MODES), "name": "waiting_tables_v0",
                 "is_parallelizable": True, "render_fps": 4}
 
@@ -82,9 +82,7 @@ class raw_env(AECEnv):
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         super().__init__()
         self.config = make_config(config, **config_fields)
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None or one of {RENDER_MODES}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         self.include_belief = include_belief
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
@@ -94,7 +92,6 @@ class raw_env(AECEnv):
         self.observation_spaces = {a: robot_space if a == ROBOT else table_space for a in self.possible_agents}
         self.action_spaces = {a: Discrete(self.config.n_actions if a == ROBOT else 1)
                               for a in self.possible_agents}
-        self._renderer: Renderer | None = None
         self._last: StepResult | None = None
 
     def observation_space(self, agent: str):
@@ -182,17 +179,3 @@ class raw_env(AECEnv):
             if not (self.terminations[candidate] or self.truncations[candidate]):
                 return candidate
         return agent
-
-    def render(self):
-        if self.render_mode is None:
-            import gymnasium
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode=... to env()")
-            return None
-        if self._renderer is None:
-            self._renderer = Renderer(self.config, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.render(self.coordinator)
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None

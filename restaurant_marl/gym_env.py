@@ -39,7 +39,7 @@ from gymnasium.spaces import Discrete
 from .agents import robot_info
 from .config import RestaurantConfig, make_config
 from .coordinator import Coordinator, StepResult
-from .render import RENDER_MODES, Renderer
+from .render import RENDER_MODES, RenderMixin, check_render_mode
 from .spaces import flat_observation_space, flatten_observation, robot_observation, robot_observation_space
 
 __all__ = ["RobotEnv", "OBS_MODES"]
@@ -47,14 +47,13 @@ __all__ = ["RobotEnv", "OBS_MODES"]
 OBS_MODES = ("dict", "flat")
 
 
-class RobotEnv(gymnasium.Env):
+class RobotEnv(RenderMixin, gymnasium.Env):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 4}
 
     def __init__(self, render_mode: str | None = None, include_belief: bool = False, obs_mode: str = "dict",
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         self.config = make_config(config, **config_fields)
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None or one of {RENDER_MODES}")
+        check_render_mode(render_mode)
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode={obs_mode!r} is invalid: allowed one of {OBS_MODES}")
         self.render_mode, self.include_belief, self.obs_mode = render_mode, include_belief, obs_mode
@@ -62,7 +61,6 @@ class RobotEnv(gymnasium.Env):
         self.action_space = Discrete(self.config.n_actions)
         self.observation_space = (robot_observation_space(self.config, include_belief) if obs_mode == "dict"
                                   else flat_observation_space(self.config, include_belief))
-        self._renderer: Renderer | None = None
 
     def _observation(self) -> tuple[Any, np.ndarray]:
         obs = robot_observation(self.coordinator, self.include_belief)
@@ -93,16 +91,3 @@ class RobotEnv(gymnasium.Env):
     def action_masks(self) -> np.ndarray:
         """The legal actions as a bool vector (the mask-aware learners' convention)."""
         return self.coordinator.action_mask().astype(bool)
-
-    def render(self):
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode=... to make()")
-            return None
-        if self._renderer is None:
-            self._renderer = Renderer(self.config, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.render(self.coordinator)
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None

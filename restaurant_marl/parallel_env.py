@@ -17,21 +17,19 @@ from pettingzoo import ParallelEnv
 from .agents import ROBOT, agent_names, check_table_action, robot_info, table_finished
 from .config import RestaurantConfig, make_config
 from .coordinator import Coordinator
-from .render import RENDER_MODES, Renderer
+from .render import RENDER_MODES, RenderMixin, check_render_mode
 from .spaces import robot_observation, robot_observation_space, table_observation, table_observation_space
 
 __all__ = ["parallel_env"]
 
 
-class parallel_env(ParallelEnv):
+class parallel_env(RenderMixin, ParallelEnv):
     metadata = {"render_modes": list(RENDER_MODES), "name": "waiting_tables_v0", "render_fps": 4}
 
     def __init__(self, render_mode: str | None = None, include_belief: bool = False,
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         self.config = make_config(config, **config_fields)
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None or one of {RENDER_MODES}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         self.include_belief = include_belief
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
@@ -41,7 +39,6 @@ class parallel_env(ParallelEnv):
         self.observation_spaces = {a: robot_space if a == ROBOT else table_space for a in self.possible_agents}
         self.action_spaces = {a: Discrete(self.config.n_actions if a == ROBOT else 1)
                               for a in self.possible_agents}
-        self._renderer: Renderer | None = None
 
     def observation_space(self, agent: str):
         return self.observation_spaces[agent]
@@ -85,17 +82,3 @@ class parallel_env(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
-
-    def render(self):
-        if self.render_mode is None:
-            import gymnasium
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode=... to parallel_env()")
-            return None
-        if self._renderer is None:
-            self._renderer = Renderer(self.config, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.render(self.coordinator)
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None

@@ -13,7 +13,7 @@ import numpy as np
 
 from .coordinator import Coordinator
 
-__all__ = ["RENDER_MODES", "Renderer", "ansi_frame", "rgb_frame", "save_gif"]
+__all__ = ["RENDER_MODES", "Renderer", "RenderMixin", "check_render_mode", "ansi_frame", "rgb_frame", "save_gif"]
 
 RENDER_MODES = ("ansi", "rgb_array", "human")
 REQUEST_NAMES = ("empty", "want-menu", "ready-to-order", "want-food", "want-drinks", "want-bill",
@@ -119,9 +119,9 @@ def rgb_frame(coord: Coordinator, size: int = 560) -> np.ndarray:
 class Renderer:
     """One env's renderer: keeps the pygame window (human) between frames."""
 
-    def __init__(self, config, mode: str, fps: int = 4) -> None:
-        if mode not in RENDER_MODES:
-            raise ValueError(f"render_mode={mode!r} is invalid: allowed one of {RENDER_MODES}")
+    def __init__(self, mode: str, fps: int = 4) -> None:
+        if check_render_mode(mode) is None:
+            raise ValueError(f"render_mode=None is invalid for a Renderer: allowed one of {RENDER_MODES}")
         self.mode, self.fps = mode, fps
         self._screen = self._clock = self._pygame = None
 
@@ -156,6 +156,33 @@ class Renderer:
         if self._pygame is not None:
             self._pygame.display.quit()
             self._pygame = None
+
+
+def check_render_mode(mode: str | None) -> str | None:
+    if mode is not None and mode not in RENDER_MODES:
+        raise ValueError(f"render_mode={mode!r} is invalid: allowed None or one of {RENDER_MODES}")
+    return mode
+
+
+class RenderMixin:
+    """``render()`` and ``close()`` for an env adapter with ``render_mode``, ``metadata`` and a
+    ``coordinator``; the renderer (and pygame) is created on the first frame."""
+
+    _renderer: Renderer | None = None
+
+    def render(self):
+        if self.render_mode is None:
+            import gymnasium
+            gymnasium.logger.warn("render() called without a render_mode; create the env with render_mode=...")
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.render_mode, self.metadata["render_fps"])
+        return self._renderer.render(self.coordinator)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
 
 def save_gif(frames: Iterable[np.ndarray], path: str, fps: int = 4) -> str:

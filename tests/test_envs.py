@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test, seed_test
 
 import restaurant_marl
-from restaurant_marl import ENV_ID, IllegalActionError, Kind, RestaurantConfig, encode_action, save_gif
+from restaurant_marl import ENV_ID, IllegalActionError, Kind, encode_action, save_gif
 
 CONFIGS = {"default": {}, "one-table": {"n_tables": 1}, "ask": {"enable_ask": True},
            "arrivals": {"arrival_prob": 0.1}}
