@@ -36,7 +36,6 @@ class IllegalActionError(ValueError):
     """An illegal or out-of-range action under ``illegal_action="raise"`` (M15)."""
 
 
-
 def encode_action(config: RestaurantConfig, kind: Kind | int | None, table: int | None = None) -> int:
     """Action index of ``kind`` on ``table``; ``kind=None`` is NOOP (M4)."""
     if kind is None:

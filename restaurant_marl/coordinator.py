@@ -111,7 +111,7 @@ class Coordinator:
 
     def table_states(self) -> np.ndarray:
         """All true states as an ``(N, 9)`` int array, columns ``STATE_FIELDS``."""
-        return np.array([(s,) + b.obs for s, b in zip(self._sat, self._beliefs)], dtype=np.int64)
+        return np.array([self.table_state_tuple(i) for i in range(self.config.n_tables)], dtype=np.int64)
 
     def belief(self, i: int) -> np.ndarray:
         """Table ``i``'s exact sat distribution (B1), length ``sat_max + 1``."""
@@ -137,22 +137,12 @@ class Coordinator:
         illegal = reason is not None
         act = NOOP if illegal else int(action)
         kind, target = decode_action(cfg, act)
-        ticks = [Tick.NOOP] * cfg.n_tables
-        bonus = 0.0
-        d = 1
-        if kind is not None:
-            ticks[target] = tick_of(kind)
-        if kind == Kind.GOTO:
-            cell = cfg.table_positions[target]
-            d = goto_duration(cfg, self._robot, cell)
-            bonus = goto_reward(self._robot, cell)
+        ticks, d, bonus = self._schedule(kind, target)
         table_rewards = [0.0] * cfg.n_tables
-        tick_rewards = []
-        for k in range(d):
-            tick_rewards.append(self._tick_all(ticks, table_rewards))
-            if k == 0 and kind == Kind.GOTO:
-                table_rewards[target] += bonus
-                tick_rewards[0] += bonus
+        tick_rewards = [self._tick_all(ticks, table_rewards) for _ in range(d)]
+        if kind == Kind.GOTO:  # the trip's cost, in its first tick (M7, M11)
+            table_rewards[target] += bonus
+            tick_rewards[0] += bonus
         if illegal:
             tick_rewards[0] += cfg.illegal_reward
         self._readings = [-1] * cfg.n_tables
@@ -166,6 +156,17 @@ class Coordinator:
         reward = sum(table_rewards) + (cfg.illegal_reward if illegal else 0.0)
         return StepResult(reward, tuple(table_rewards), tuple(tick_rewards), d, self._terminated,
                           self._truncated, self._readings[target] if kind == Kind.ASK else -1, act, illegal)
+
+    def _schedule(self, kind: Kind | None, target: int | None) -> tuple[list[Tick], int, float]:
+        """Each table's tick for this action, its duration (M6), and GOTO's first-tick cost."""
+        ticks = [Tick.NOOP] * self.config.n_tables
+        if kind is None:
+            return ticks, 1, 0.0
+        ticks[target] = tick_of(kind)
+        if kind != Kind.GOTO:
+            return ticks, 1, 0.0
+        cell = self.config.table_positions[target]
+        return ticks, goto_duration(self.config, self._robot, cell), goto_reward(self._robot, cell)
 
     def _tick_all(self, ticks: list[Tick], table_rewards: list[float]) -> float:
         """One tick of every table (M8-M11), then arrivals (M14); returns the tick's total reward."""
