@@ -93,3 +93,16 @@ def test_transition_kernels_are_stochastic(cfg, seed, picks):
             for row in tr.moves:
                 assert abs(sum(p for _, p in row) - 1.0) < 1e-12
                 assert all(0 <= s <= cfg.sat_max for s, _ in row)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cfg=configs, seed=st.integers(0, 2**32 - 1), picks=st.lists(st.integers(0, 10**6), max_size=12),
+       horizon=st.integers(1, 3), discount=st.sampled_from([1.0, 0.95, 0.5]))
+def test_mtp_equals_exhaustive_on_random_beliefs_M7(cfg, seed, picks, horizon, discount):
+    import policies
+    c, _ = run(cfg, seed, picks)
+    belief = c.belief_state()
+    ex = policies.make("exhaustive", cfg, horizon=horizon, discount=discount).plan(belief)
+    mtp = policies.make("mtp", cfg, horizon=horizon, discount=discount).plan(belief)
+    assert abs(mtp.value - ex.value) <= 1e-9 * max(1.0, abs(ex.value))
+    assert mtp.action == ex.action
