@@ -48,6 +48,10 @@ class AdaptiveMTPPlanner(MTPPlanner):
         self._fcfs = FCFSPolicy(config)
         super().__init__(config, 1 if horizon is None else horizon, discount, time_budget, relax_cap, seed)
 
+    @classmethod
+    def default_horizon_for(cls, config) -> int:
+        return cls.default_horizon
+
     @property
     def target(self) -> int | float:
         return math.inf if self._infinite else self.horizon

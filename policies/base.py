@@ -99,7 +99,7 @@ class Planner(Policy):
 
     def __init__(self, config: RestaurantConfig, horizon: int | None = None, discount: float = 0.95,
                  time_budget: float | None = None, seed: int | None = None) -> None:
-        horizon = self.default_horizon if horizon is None else horizon
+        horizon = self.default_horizon_for(config) if horizon is None else horizon
         if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 1:
             raise ValueError(f"horizon={horizon!r} is invalid: allowed an int >= 1 (ticks)")
         if not isinstance(discount, (int, float)) or not 0.0 < discount <= 1.0:
@@ -108,6 +108,11 @@ class Planner(Policy):
             raise ValueError(f"time_budget={time_budget!r} is invalid: allowed None or seconds > 0")
         self.horizon, self.discount, self.time_budget = horizon, float(discount), time_budget
         super().__init__(config, seed)
+
+    @classmethod
+    def default_horizon_for(cls, config: RestaurantConfig) -> int:
+        """The horizon used when none is given."""
+        return cls.default_horizon
 
     def plan(self, belief: BeliefState) -> PlanResult:  # pragma: no cover - abstract
         raise NotImplementedError

@@ -253,6 +253,11 @@ class MTPPlanner(Planner):
     name = "mtp"
     default_horizon = 10  # the largest whose slowest decision stays under 0.5 s at N = 3 (docs/planners.md)
 
+    @classmethod
+    def default_horizon_for(cls, config) -> int:
+        """10 ticks; 6 with ASK, whose reading branches make each tick dearer (docs/planners.md)."""
+        return 6 if config.enable_ask else cls.default_horizon
+
     def __init__(self, config, horizon: int | None = None, discount: float = 0.95,
                  time_budget: float | None = None, relax_cap: int = 6, seed: int | None = None) -> None:
         self.relax_cap = relax_cap
