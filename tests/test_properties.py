@@ -106,3 +106,21 @@ def test_mtp_equals_exhaustive_on_random_beliefs_M7(cfg, seed, picks, horizon, d
     mtp = policies.make("mtp", cfg, horizon=horizon, discount=discount).plan(belief)
     assert abs(mtp.value - ex.value) <= 1e-9 * max(1.0, abs(ex.value))
     assert mtp.action == ex.action
+
+
+@SETTINGS
+@given(cfg=configs, seed=st.integers(0, 2**32 - 1), picks=choices)
+def test_tracker_rebuilds_the_exact_belief_from_observations_B1_M12(cfg, seed, picks):
+    from restaurant_marl.spaces import robot_observation
+    from restaurant_marl.tracker import BeliefTracker
+    c = Coordinator(cfg, seed=seed)
+    tracker = BeliefTracker(cfg)
+    assert tracker.belief == c.belief_state()
+    for pick in picks:
+        if c.done:
+            break
+        legal = np.flatnonzero(c.action_mask())
+        action = int(legal[pick % len(legal)])
+        c.step(action)
+        tracker.update_from_vector(action, robot_observation(c)["observation"])
+        assert tracker.belief == c.belief_state()
