@@ -1,7 +1,7 @@
 """Seconds per decision of `exhaustive` and `mtp` on the same beliefs, with value equality and speedup.
 
     python benchmarks/planners.py [--tables 2,3,4,6,8,12,20] [--horizons 2,3,4,6] [--beliefs 3]
-                                  [--budget 60]
+                                  [--budget 60] [--ask]
 
 Beliefs come from seeded random play of the default restaurant with N tables (the same beliefs
 for both planners). `exhaustive` gets a time budget per decision; beyond it the row says
@@ -20,8 +20,8 @@ import policies
 from restaurant_marl import Coordinator, RestaurantConfig
 
 
-def beliefs(n_tables: int, count: int, seed: int = 0):
-    cfg = RestaurantConfig(n_tables=n_tables)
+def beliefs(n_tables: int, count: int, seed: int = 0, ask: bool = False):
+    cfg = RestaurantConfig(n_tables=n_tables, enable_ask=ask)
     rng = np.random.default_rng(seed)
     c = Coordinator(cfg, seed=seed)
     out = []
@@ -47,12 +47,14 @@ def main() -> None:
     parser.add_argument("--horizons", default="2,3,4,6")
     parser.add_argument("--beliefs", type=int, default=3)
     parser.add_argument("--budget", type=float, default=60.0, help="exhaustive seconds per decision")
+    parser.add_argument("--ask", action="store_true", help="enable ASK (reading branches)")
     args = parser.parse_args()
     print(f"machine: {describe()}")
-    print(f"mean seconds per decision over {args.beliefs} beliefs per N; discount 0.95")
+    print(f"mean seconds per decision over {args.beliefs} beliefs per N; discount 0.95"
+          + ("; ASK enabled" if args.ask else ""))
     print(f"{'N':>3} {'h':>2} {'exhaustive s':>13} {'mtp s':>9} {'mtp max s':>9} {'speedup':>9} {'values':>8}")
     for n in (int(x) for x in args.tables.split(",")):
-        cfg, bs = beliefs(n, args.beliefs, seed=n)
+        cfg, bs = beliefs(n, args.beliefs, seed=n, ask=args.ask)
         for h in (int(x) for x in args.horizons.split(",")):
             ex = policies.make("exhaustive", cfg, horizon=h, time_budget=args.budget)
             mtp = policies.make("mtp", cfg, horizon=h)
