@@ -255,8 +255,13 @@ class MTPPlanner(Planner):
 
     @classmethod
     def default_horizon_for(cls, config) -> int:
-        """10 ticks; 6 with ASK, whose reading branches make each tick dearer (docs/planners.md)."""
-        return 6 if config.enable_ask else cls.default_horizon
+        """The largest horizon measured near 0.5 s per decision (p95) on the project's machine:
+        10 ticks for N <= 3, 6 up to N = 12, 4 beyond; with ASK, whose readings branch, 6 for
+        N <= 3 and 4 beyond (docs/planners.md)."""
+        n = config.n_tables
+        if config.enable_ask:
+            return 6 if n <= 3 else 4
+        return cls.default_horizon if n <= 3 else (6 if n <= 12 else 4)
 
     def __init__(self, config, horizon: int | None = None, discount: float = 0.95,
                  time_budget: float | None = None, relax_cap: int = 6, seed: int | None = None) -> None:
