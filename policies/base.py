@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from restaurant_marl import BeliefModel, BeliefState, RestaurantConfig
+from restaurant_marl.spaces import robot_obs_length
 from restaurant_marl.tracker import BeliefTracker
 
 __all__ = ["Policy", "Planner", "PlanResult", "best_action", "tie_tolerance"]
@@ -79,17 +80,13 @@ class Policy:
         """The robot's action for an observation from ``env.last()`` or ``gymnasium`` ``step``."""
         vector = observation["observation"] if isinstance(observation, dict) else observation
         if self._last_action is not None:
-            self.tracker.update_from_vector(self._last_action, np.asarray(vector)[:_vector_length(self.config)])
+            self.tracker.update_from_vector(self._last_action, np.asarray(vector)[:robot_obs_length(self.config)])
         action = int(self.act_belief(self.tracker.belief))
         self._last_action = action
         return action
 
     def act_belief(self, belief: BeliefState) -> int:  # pragma: no cover - abstract
         raise NotImplementedError
-
-
-def _vector_length(config: RestaurantConfig) -> int:
-    return 2 + 8 * config.n_tables + (config.n_tables if config.enable_ask else 0)
 
 
 class Planner(Policy):

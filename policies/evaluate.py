@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable
 
 import numpy as np
@@ -168,6 +168,3 @@ def evaluate(config: RestaurantConfig, names: list[str], episodes: int, seed: in
              for name in names for k in range(episodes)]
     return run_tasks(tasks, workers, executor, progress)
 
-
-def as_dict(result: EpisodeResult) -> dict[str, Any]:
-    return asdict(result)
