@@ -191,3 +191,21 @@ def test_adaptive_infinite_horizon_reports_a_bracket():
         policies.make("mtp-adaptive", RestaurantConfig(arrival_prob=0.1), horizon=None)
     with pytest.raises(ValueError, match="infinite"):
         policies.make("mtp-adaptive", cfg, horizon=None, discount=1.0)
+
+
+def test_act_reads_flat_observations_too():
+    import restaurant_marl
+    cfg = RestaurantConfig(n_tables=2, enable_ask=True)
+    actions = {}
+    for mode in ("dict", "flat"):
+        env = restaurant_marl.RobotEnv(config=cfg, obs_mode=mode, include_belief=True)
+        policy = policies.make("greedy", cfg)
+        obs, info = env.reset(seed=3)
+        policy.reset()
+        taken, done = [], False
+        while not done:
+            taken.append(policy.act(obs, info))
+            obs, _, term, trunc, info = env.step(taken[-1])
+            done = term or trunc
+        actions[mode] = taken
+    assert actions["dict"] == actions["flat"] and len(actions["dict"]) > 5
