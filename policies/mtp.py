@@ -15,7 +15,6 @@ argument in full.
 
 from __future__ import annotations
 
-import heapq
 import itertools
 import math
 import time
@@ -55,9 +54,10 @@ class GainSearch:
         self._options = tuple(self._goto_options(i) for i in range(self.n))
         self._relax_cap = planner.relax_cap
         self._may_branch = cfg.arrival_prob > 0  # only arrivals make a NOOP chain branch
+        self._ask = cfg.enable_ask
         self._cell_table = {cell: i for i, cell in enumerate(cfg.table_positions)}
         self._n_kinds = cfg.n_kinds
-        self._implicit_gains: dict[int, list[tuple[float, int]]] = {}
+        self._implicit_gains: dict[tuple, tuple] = {}
         self._decoded = [decode_action(cfg, a) for a in range(cfg.n_actions)]
         self._trips: dict[tuple, tuple[int, float]] = {}
 
@@ -94,51 +94,80 @@ class GainSearch:
     def remaining(self, t: int) -> int | float:
         return self.target - t
 
-    def _table_gain(self, b: TableBelief, here: bool, tau, i: int) -> float:
-        """An upper bound on what touching table i can add over leaving it alone, ``U_i - W_i``."""
-        if tau <= self._relax_cap:
-            return self.tables.relaxed_value(b, here, tau, self._options[i]) - self.tables.noop_value(b, tau)
-        return max(0.0, -self.tables.noop_value(b, tau))  # long tails: see gain_bound
+    def _gains(self, b: TableBelief, robot, tau: int, i: int) -> tuple[float, ...]:
+        """``f[m]``: what spending at most m robot ticks on table i can add over leaving it
+        alone, ``U_i(m) - W_i``, for m = 0 .. tau (nondecreasing; ``f[0] = 0``)."""
+        here = robot == self.cfg.table_positions[i]
+        wait = 0 if here else self._trip(robot, i)[0]
+        w = self.tables.noop_value(b, tau)
+        return (0.0,) + tuple(max(0.0, self.tables.relaxed_value(b, here, tau, self._options[i], wait, m) - w)
+                              for m in range(1, tau + 1))
 
-    def _implicit(self, t: int) -> list[tuple[float, int]]:
-        """Gains of every table left alone until tick t (robot away), best first."""
-        found = self._implicit_gains.get(t)
+    def _implicit(self, t: int, robot) -> tuple[list[tuple[tuple[float, ...], int]], list[tuple[float, ...]]]:
+        """Gain vectors of every table left alone until tick t, robot at ``robot``, best ``f(tau)``
+        first; and their suffix maxima (``rest[k][m]``: the largest ``f[m]`` from entry k on)."""
+        key = (t, robot)
+        found = self._implicit_gains.get(key)
         if found is None:
-            tau = self.remaining(t)
-            found = sorted(((self._table_gain(b, False, tau, i), i) for i in range(self.n)
-                            if (b := self.chain(i, t)) is not None), reverse=True)
-            self._implicit_gains[t] = found
+            tau = int(self.remaining(t))
+            entries = sorted(((self._gains(b, robot, tau, i), i) for i in range(self.n)
+                              if (b := self.chain(i, t)) is not None), key=lambda e: -e[0][-1])
+            rest = [(0.0,) * (tau + 1)] * (len(entries) + 1)
+            for k in range(len(entries) - 1, -1, -1):
+                rest[k] = tuple(map(max, rest[k + 1], entries[k][0]))
+            found = self._implicit_gains[key] = (entries, rest)
         return found
 
     def gain_bound(self, t: int, robot, explicit: dict[int, TableBelief]) -> float:
-        """An upper bound on the gain of any plan from this node (module docstring, (b)).
+        """An upper bound on the gain of any plan from this node (docs/planners.md, step 3).
 
-        Up to ``relax_cap`` ticks: the ``tau`` largest ``U_i - W_i``. Longer: one table is acted
-        on per tick, so the touched tables earn at most ``max_tick_reward`` per tick in all,
-        while each untouched one earns its ``W`` (<= 0 under NOOP): the gain is at most that
-        reward bound plus the ``tau`` largest ``-W_i``.
+        With ``f_i[m]`` what spending at most m robot ticks on table i can add (``_gains``):
+        without ASK and arrivals a plan is a fixed sequence that spends its ``tau`` ticks on the
+        tables, so the gain is at most the best split of the ticks (a knapsack; the tables past
+        the ``tau`` best by ``f[tau]`` enter as copies of one item, their largest ``f[m]`` for
+        every m). With ASK a branch may spend its ticks elsewhere, but each path touches at most
+        ``tau`` tables: the ``tau`` largest ``f[tau]``. With arrivals, the sum of every ``f[tau]``.
+        Past ``relax_cap`` ticks, the reward bound of ``_long_bound``.
         """
         tau = self.remaining(t)
         if tau <= 0:
             return 0.0
-        k = self.n if tau == math.inf else int(min(tau, self.n))
-        here_table = self._cell_table.get(robot)
-        special = dict.fromkeys(explicit)
-        if here_table is not None:
-            special[here_table] = None
-        gains = [self._table_gain(self.belief(i, t, explicit), i == here_table, tau, i) for i in special]
-        taken = 0
-        for gain, i in self._implicit(t):
-            if taken == k:
-                break
-            if i not in special:
-                gains.append(gain)
-                taken += 1
-        total = sum(heapq.nlargest(k, gains))
         if tau > self._relax_cap:
-            g = self.g
-            total += self.tables.max_tick_reward * ((1 - g ** tau) / (1 - g) if g < 1 else tau)
-        return total
+            return self._long_bound(t, explicit, tau)
+        tau = int(tau)
+        items = [self._gains(b, robot, tau, i) for i, b in explicit.items()]
+        entries, rest = self._implicit(t, robot)
+        if self._may_branch:  # arrivals: every table may gain
+            return sum(f[-1] for f in items) + sum(f[-1] for f, i in entries if i not in explicit)
+        spare = rest[-1]
+        for k, (f, i) in enumerate(entries):
+            if i in explicit:
+                continue
+            if len(items) - len(explicit) == tau:
+                spare = rest[k]  # every table from here on gains at most spare[m] from m ticks
+                break
+            items.append(f)
+        if self._ask:
+            return sum(sorted((f[-1] for f in items), reverse=True)[:tau])
+        best = [0.0] * (tau + 1)  # best[c]: the most gain from the items with c ticks
+        for f in items:
+            if f[-1] > 0.0:
+                best = [max(best[c - m] + f[m] for m in range(c + 1)) for c in range(tau + 1)]
+        if spare[-1] > 0.0:  # any number of the remaining tables, each at most spare
+            for c in range(1, tau + 1):
+                best[c] = max(best[c], max(best[c - m] + spare[m] for m in range(1, c + 1)))
+        return best[tau]
+
+    def _long_bound(self, t: int, explicit: dict[int, TableBelief], tau) -> float:
+        """Touched tables earn at most ``max_tick_reward`` per tick in all (one table is acted on
+        per tick, the others earn NOOP rewards <= 0); untouched ones earn their ``W``, so the gain
+        is at most that reward bound plus the ``tau`` largest ``-W_i`` (every ``-W_i`` with
+        arrivals, whose paths may depend on a table's own arrivals)."""
+        beliefs = [self.belief(i, t, explicit) for i in range(self.n)]
+        k = self.n if (tau == math.inf or self._may_branch) else int(min(tau, self.n))
+        lost = sorted((max(0.0, -self.tables.noop_value(b, tau)) for b in beliefs), reverse=True)[:k]
+        g = self.g
+        return self.tables.max_tick_reward * ((1 - g ** tau) / (1 - g) if g < 1 else tau) + sum(lost)
 
     # -- the search -------------------------------------------------------------------------
     def root_q(self) -> tuple[dict[int, float], float]:
@@ -169,7 +198,7 @@ class GainSearch:
 
         With ``keep_bounds`` the pruned actions are reported too, by their optimistic bound."""
         self.nodes += 1
-        if self.nodes % 64 == 0 and time.perf_counter() > self.deadline:
+        if time.perf_counter() > self.deadline:
             raise PlannerTimeout
         candidates = [m for a in self._legal(t, robot, explicit)
                       if (m := self._move(t, robot, explicit, a)) is not None]

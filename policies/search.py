@@ -75,33 +75,41 @@ class TableSearch:
         return total
 
     # -- U: an admissible optimistic value of one table ---------------------------------------
-    def relaxed_value(self, tb: TableBelief, here: bool, ticks: int, options: tuple) -> float:
-        """U(b, here, R): the best value of this table alone with the robot free to leave at no
-        cost and to come back from any origin ``options`` = ((duration, distance), ...). It bounds
-        the table's contribution under every joint plan (see docs/planners.md)."""
+    def relaxed_value(self, tb: TableBelief, here: bool, ticks: int, options: tuple, wait: int = 0,
+                      budget: int | None = None) -> float:
+        """U(b, here, R, m): the best value of this table alone with a robot that spends at most
+        ``budget`` ticks on it (GOTO's ticks and each local action; NOOP and leaving are free),
+        may leave at no cost and come back from any origin ``options`` = ((duration, distance),
+        ...), its first arrival no sooner than ``wait`` ticks from now (no route beats the direct
+        trip, M6). It bounds the table's contribution under every joint plan that spends at most
+        ``budget`` ticks on it (see docs/planners.md)."""
         if ticks <= 0:
             return 0.0
-        key = (tb, here, ticks, options)
+        budget = ticks if budget is None or budget > ticks else budget
+        key = (tb, here, ticks, options, wait, budget)
         found = self._relaxed.get(key)
         if found is not None:
             return found
-        best = self._continue(self.outcome(tb, Tick.NOOP, 1), here, ticks - 1, options)
+        best = self._continue(self.outcome(tb, Tick.NOOP, 1), here, ticks - 1, options, max(0, wait - 1), budget)
         if here:
-            n_kinds = self.model.config.n_kinds
-            for kind in LOCAL_KINDS:
-                if kind < n_kinds and self.table_model.legal(tb.obs, int(kind), True):
-                    out = self.outcome(tb, tick_of(kind), 1, ask=kind == Kind.ASK)
-                    best = max(best, self._continue(out, True, ticks - 1, options))
-            best = max(best, self.relaxed_value(tb, False, ticks, options))
+            if budget >= 1:
+                n_kinds = self.model.config.n_kinds
+                for kind in LOCAL_KINDS:
+                    if kind < n_kinds and self.table_model.legal(tb.obs, int(kind), True):
+                        out = self.outcome(tb, tick_of(kind), 1, ask=kind == Kind.ASK)
+                        best = max(best, self._continue(out, True, ticks - 1, options, 0, budget - 1))
+            best = max(best, self.relaxed_value(tb, False, ticks, options, 0, budget))
         elif not tb.empty:
             for d, dist in options:
-                if d <= ticks:
+                if wait <= d <= min(ticks, budget):
                     out = self.outcome(tb, Tick.TRAVEL, d, -dist / 3.0)
-                    best = max(best, self._continue(out, True, ticks - d, options))
+                    best = max(best, self._continue(out, True, ticks - d, options, 0, budget - d))
         self._relaxed[key] = best
         return best
 
-    def _continue(self, out: TableOutcome, here: bool, ticks: int, options: tuple) -> float:
+    def _continue(self, out: TableOutcome, here: bool, ticks: int, options: tuple, wait: int,
+                  budget: int) -> float:
         d = len(out.rewards)
-        future = sum(p * self.relaxed_value(b, here, ticks, options) for p, _, b in out.branches) if ticks else 0.0
+        future = (sum(p * self.relaxed_value(b, here, ticks, options, wait, budget) for p, _, b in out.branches)
+                  if ticks else 0.0)
         return self.discounted(out.rewards) + self.discount ** d * future

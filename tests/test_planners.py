@@ -83,7 +83,7 @@ def test_exhaustive_time_budget_reports_a_timeout():
     belief = mid_episode_beliefs(cfg, 1, seed=1)[0]
     result = policies.make("exhaustive", cfg, horizon=6, time_budget=0.05).plan(belief)
     assert result.timed_out and result.seconds < 5
-    assert policies.make("mtp", cfg, horizon=6, time_budget=1e-4).plan(belief).timed_out
+    assert policies.make("mtp", cfg, horizon=6, time_budget=1e-6).plan(belief).timed_out
 
 
 # -- baselines -------------------------------------------------------------------------------
