@@ -58,6 +58,7 @@ class GainSearch:
         self._cell_table = {cell: i for i, cell in enumerate(cfg.table_positions)}
         self._n_kinds = cfg.n_kinds
         self._implicit_gains: dict[tuple, tuple] = {}
+        self._gain_cache: dict[tuple, tuple[float, ...]] = {}
         self._decoded = [decode_action(cfg, a) for a in range(cfg.n_actions)]
         self._trips: dict[tuple, tuple[int, float]] = {}
 
@@ -99,9 +100,13 @@ class GainSearch:
         alone, ``U_i(m) - W_i``, for m = 0 .. tau (nondecreasing; ``f[0] = 0``)."""
         here = robot == self.cfg.table_positions[i]
         wait = 0 if here else self._trip(robot, i)[0]
-        w = self.tables.noop_value(b, tau)
-        return (0.0,) + tuple(max(0.0, self.tables.relaxed_value(b, here, tau, self._options[i], wait, m) - w)
-                              for m in range(1, tau + 1))
+        key = (i, b, here, wait, tau)
+        found = self._gain_cache.get(key)
+        if found is None:
+            w = self.tables.noop_value(b, tau)
+            found = self._gain_cache[key] = tuple(
+                max(0.0, u - w) for u in self.tables.relaxed_values(b, here, tau, self._options[i], wait))
+        return found
 
     def _implicit(self, t: int, robot) -> tuple[list[tuple[tuple[float, ...], int]], list[tuple[float, ...]]]:
         """Gain vectors of every table left alone until tick t, robot at ``robot``, best ``f(tau)``

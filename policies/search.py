@@ -75,41 +75,45 @@ class TableSearch:
         return total
 
     # -- U: an admissible optimistic value of one table ---------------------------------------
-    def relaxed_value(self, tb: TableBelief, here: bool, ticks: int, options: tuple, wait: int = 0,
-                      budget: int | None = None) -> float:
-        """U(b, here, R, m): the best value of this table alone with a robot that spends at most
-        ``budget`` ticks on it (GOTO's ticks and each local action; NOOP and leaving are free),
-        may leave at no cost and come back from any origin ``options`` = ((duration, distance),
-        ...), its first arrival no sooner than ``wait`` ticks from now (no route beats the direct
-        trip, M6). It bounds the table's contribution under every joint plan that spends at most
-        ``budget`` ticks on it (see docs/planners.md)."""
+    def relaxed_values(self, tb: TableBelief, here: bool, ticks: int, options: tuple,
+                       wait: int = 0) -> tuple[float, ...]:
+        """``U[m]``, m = 0 .. R: the best value of this table alone over R = ``ticks`` ticks with a
+        robot that spends at most m ticks on it (GOTO's ticks and each local action; NOOP and
+        leaving are free), may leave at no cost and come back from any origin ``options`` =
+        ((duration, distance), ...), its first arrival no sooner than ``wait`` ticks from now (no
+        route beats the direct trip, M6). ``U[m]`` bounds the table's contribution under every
+        joint plan that spends at most m ticks on it (see docs/planners.md)."""
         if ticks <= 0:
-            return 0.0
-        budget = ticks if budget is None or budget > ticks else budget
-        key = (tb, here, ticks, options, wait, budget)
+            return (0.0,)
+        key = (tb, here, ticks, options, wait)
         found = self._relaxed.get(key)
         if found is not None:
             return found
-        best = self._continue(self.outcome(tb, Tick.NOOP, 1), here, ticks - 1, options, max(0, wait - 1), budget)
+        best = self._continue(self.outcome(tb, Tick.NOOP, 1), here, ticks, options, max(0, wait - 1), 0)
         if here:
-            if budget >= 1:
-                n_kinds = self.model.config.n_kinds
-                for kind in LOCAL_KINDS:
-                    if kind < n_kinds and self.table_model.legal(tb.obs, int(kind), True):
-                        out = self.outcome(tb, tick_of(kind), 1, ask=kind == Kind.ASK)
-                        best = max(best, self._continue(out, True, ticks - 1, options, 0, budget - 1))
-            best = max(best, self.relaxed_value(tb, False, ticks, options, 0, budget))
+            n_kinds = self.model.config.n_kinds
+            for kind in LOCAL_KINDS:
+                if kind < n_kinds and self.table_model.legal(tb.obs, int(kind), True):
+                    out = self.outcome(tb, tick_of(kind), 1, ask=kind == Kind.ASK)
+                    best = list(map(max, best, self._continue(out, True, ticks, options, 0, 1)))
+            best = list(map(max, best, self.relaxed_values(tb, False, ticks, options)))
         elif not tb.empty:
             for d, dist in options:
-                if wait <= d <= min(ticks, budget):
+                if wait <= d <= ticks:
                     out = self.outcome(tb, Tick.TRAVEL, d, -dist / 3.0)
-                    best = max(best, self._continue(out, True, ticks - d, options, 0, budget - d))
-        self._relaxed[key] = best
-        return best
+                    best = list(map(max, best, self._continue(out, True, ticks, options, 0, d)))
+        found = self._relaxed[key] = tuple(best)
+        return found
 
     def _continue(self, out: TableOutcome, here: bool, ticks: int, options: tuple, wait: int,
-                  budget: int) -> float:
+                  cost: int) -> list[float]:
+        """Per budget m = 0 .. ticks: the value of ``out`` (``cost`` budget ticks), then the best
+        with what is left; -inf where m < cost."""
         d = len(out.rewards)
-        future = (sum(p * self.relaxed_value(b, here, ticks, options, wait, budget) for p, _, b in out.branches)
-                  if ticks else 0.0)
-        return self.discounted(out.rewards) + self.discount ** d * future
+        now, left = self.discounted(out.rewards), ticks - d
+        later = [0.0] * (left + 1)
+        if left > 0:
+            for p, _, b in out.branches:
+                later = [acc + p * v for acc, v in zip(later, self.relaxed_values(b, here, left, options, wait))]
+        g = self.discount ** d
+        return [-math.inf if m < cost else now + g * later[min(m - cost, left)] for m in range(ticks + 1)]
