@@ -5,10 +5,10 @@ alone under NOOP (``W``, one number per table, the same for every plan) plus the
 best plan over leaving everyone alone. An action on table j changes only j's term, by
 ``delta_j``; every other table's reward and future are already in its ``W``. So the search
 (a) tracks explicitly only the tables a plan has touched: the others are their NOOP chains,
-shared by every node at the same tick; (b) bounds a node's gain by the ``tau`` largest
-single-table gains ``U_i - W_i`` (in ``tau`` ticks at most ``tau`` tables can be touched, and
-``U_i`` bounds table i's value with a dedicated robot free to come from any origin), and prunes
-the actions whose bound cannot beat the best found. ASK readings and arrivals branch as in the
+shared by every node at the same tick; (b) bounds a node's gain with single-table values
+``U_i(m)`` (table i with a dedicated robot that spends at most m ticks on it and may come from
+any origin): the plan's ``tau`` ticks split among the tables, a small knapsack; and prunes the
+actions whose bound cannot beat the best found. ASK readings and arrivals branch as in the
 exact recursion, so different branches may attend different tables. docs/planners.md has the
 argument in full.
 """
