@@ -285,17 +285,17 @@ class MTPPlanner(Planner):
     """
 
     name = "mtp"
-    default_horizon = 11  # the largest whose slowest decision stays under 0.5 s at N = 3 (docs/planners.md)
+    default_horizon = 8  # the best return among the horizons that plan in about 0.5 s at N = 3
 
     @classmethod
     def default_horizon_for(cls, config) -> int:
-        """The largest horizon whose slowest decision stayed under about 0.5 s on the project's
-        machine: 11 ticks for N <= 3, 8 up to N = 6, 6 up to N = 20, 4 beyond; with ASK, whose
-        readings branch, 5 up to N = 6 and 4 beyond (docs/planners.md)."""
+        """8 ticks up to N = 6: at N = 3 the best return of h = 4 .. 12, all within about 0.5 s;
+        6 up to N = 20 and 4 beyond, the largest within about 0.5 s; with ASK, whose readings
+        branch, 5 up to N = 6 and 4 beyond (docs/planners.md)."""
         n = config.n_tables
         if config.enable_ask:
             return 5 if n <= 6 else 4
-        return cls.default_horizon if n <= 3 else (8 if n <= 6 else (6 if n <= 20 else 4))
+        return cls.default_horizon if n <= 6 else (6 if n <= 20 else 4)
 
     def __init__(self, config, horizon: int | None = None, discount: float = 0.95,
                  time_budget: float | None = None, relax_cap: int = 6, seed: int | None = None) -> None:

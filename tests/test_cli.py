@@ -29,7 +29,7 @@ def test_policies_lists_every_policy_and_its_parameters():
     assert out.returncode == 0
     for name in ("random", "fcfs", "greedy", "exhaustive", "mtp", "mtp-adaptive"):
         assert name in out.stdout
-    assert "horizon=11" in out.stdout
+    assert "horizon=8" in out.stdout
 
 
 def test_evaluate_writes_results_csv_plot_and_trace(tmp_path):
