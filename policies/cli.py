@@ -39,7 +39,7 @@ def _parser() -> argparse.ArgumentParser:
                                          "episodes.csv and comparison.png")
     _config_args(e)
     e.add_argument("--policies", default=DEFAULT_POLICIES, help=f"comma-separated names (default {DEFAULT_POLICIES})")
-    e.add_argument("--episodes", type=int, default=20, help="episodes per policy (default 20)")
+    e.add_argument("--episodes", type=int, default=100, help="episodes per policy (default 100)")
     e.add_argument("--seed", type=int, default=0, help="episode k uses seed S + k for every policy (default 0)")
     e.add_argument("--horizon", type=int, default=None, help="planners' horizon in ticks (default: each planner's own)")
     e.add_argument("--discount", type=float, default=0.95, help="per-tick discount for returns and planners (0.95)")
