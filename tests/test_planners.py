@@ -209,3 +209,19 @@ def test_act_reads_flat_observations_too():
             done = term or trunc
         actions[mode] = taken
     assert actions["dict"] == actions["flat"] and len(actions["dict"]) > 5
+
+
+@pytest.mark.parametrize("cfg", [RestaurantConfig(n_tables=5), RestaurantConfig(n_tables=4, enable_ask=True),
+                                 RestaurantConfig(n_tables=3, arrival_prob=0.2, time_max=6),
+                                 RestaurantConfig(n_tables=5, goto_accrues_wait_penalty=True)],
+                         ids=["N5", "N4-ask", "N3-arrivals", "N5-accrue"])
+def test_mtp_gain_bound_is_admissible(cfg):
+    """The bound MTP prunes with is never below the exact gain it bounds (docs/planners.md, step 3)."""
+    from policies.mtp import GainSearch
+    planner = policies.make("mtp", cfg, horizon=4)
+    for belief in mid_episode_beliefs(cfg, 6, seed=21):
+        for h in (2, 3, 4):
+            search = GainSearch(planner, belief, target=h, depth=h)
+            gains, _ = search.root_q()
+            exact = max(gains.values())
+            assert search.gain_bound(0, belief.robot, {}) >= exact - 1e-9 * max(1.0, abs(exact))
