@@ -68,9 +68,9 @@ class AdaptiveMTPPlanner(MTPPlanner):
             except PlannerTimeout:
                 break
             if depth < target:
-                for a, value in rollouts.items():
-                    if a in lower and value > lower[a]:
-                        lower[a] = value
+                for a, value in rollouts.items():  # also for actions the search pruned
+                    lower[a] = max(lower.get(a, -math.inf), value)
+                    upper[a] = max(upper[a], lower[a])  # float noise never inverts a bracket
             nodes += n
             action = best_action(lower)
             others = [u for a, u in upper.items() if a != action]

@@ -17,21 +17,25 @@ def rollout_value(model: BeliefModel, choose: Callable[[BeliefState], int], beli
                   max_decisions: int = 2000) -> float:
     """E[sum_t discount**t r_t] over ``ticks`` ticks of ``first`` then ``choose`` (M7), on the belief.
 
-    Branches on every outcome (readings, arrivals), so it is exact. An action longer than the
-    ticks left is replaced by NOOP; after ``max_decisions`` the tables are left alone (their
-    exact NOOP value), so the result stays the value of a real policy.
+    Branches on every outcome (readings, arrivals), so it is exact; single-outcome stretches run
+    as a loop. An action longer than the ticks left is replaced by NOOP; after ``max_decisions``
+    the tables are left alone (their exact NOOP value), so the result stays a real policy's value.
     """
-    if ticks <= 0:
-        return 0.0
-    if max_decisions <= 0:
-        return sum(tables.noop_value(tb, ticks) for tb in belief.tables)
-    if ticks == math.inf and all(tb.empty for tb in belief.tables) and model.config.arrival_prob == 0:
-        return 0.0
-    action = choose(belief) if first is None else first
-    step = model.step(belief, action)
-    if step.ticks > ticks:
-        step = model.step(belief, NOOP)
-    now = sum(discount ** k * r for k, r in enumerate(step.tick_rewards))
-    later = sum(p * rollout_value(model, choose, b, ticks - step.ticks, discount, tables, None, max_decisions - 1)
-                for p, _, b in step.outcomes)
-    return now + discount ** step.ticks * later
+    total, weight, action = 0.0, 1.0, first
+    for _ in range(max_decisions):
+        if ticks <= 0:
+            return total
+        if ticks == math.inf and all(tb.empty for tb in belief.tables) and model.config.arrival_prob == 0:
+            return total
+        step = model.step(belief, choose(belief) if action is None else action)
+        if step.ticks > ticks:
+            step = model.step(belief, NOOP)
+        total += weight * sum(discount ** k * r for k, r in enumerate(step.tick_rewards))
+        weight *= discount ** step.ticks
+        ticks -= step.ticks
+        action = None
+        if len(step.outcomes) > 1:
+            return total + weight * sum(p * rollout_value(model, choose, b, ticks, discount, tables, None,
+                                                          max_decisions) for p, _, b in step.outcomes)
+        belief = step.outcomes[0][2]
+    return total + weight * sum(tables.noop_value(tb, ticks) for tb in belief.tables)
