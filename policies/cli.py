@@ -254,6 +254,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_usage(sys.stderr)
         print(f"restaurant-marl: error: {err}", file=sys.stderr)
         return 2
+    except ImportError as err:  # an optional extra is missing: say which
+        print(f"restaurant-marl: error: {err}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -112,3 +112,11 @@ def test_render_writes_a_gif(tmp_path):
     from PIL import Image
     with Image.open(tmp_path / "ep.gif") as gif:
         assert gif.n_frames > 5 and min(gif.size) >= 400
+
+
+def test_a_missing_optional_extra_is_named_not_a_traceback(tmp_path, monkeypatch, capsys):
+    import policies.cli as cli
+    monkeypatch.setitem(sys.modules, "PIL", None)  # as if Pillow were not installed
+    code = cli.main(["render", "--policy", "fcfs", "--tables", "1", "--out", str(tmp_path / "x.gif")])
+    err = capsys.readouterr().err
+    assert code == 1 and "pip install" in err and "Traceback" not in err
