@@ -99,7 +99,7 @@ class GainSearch:
         """``f[m]``: what spending at most m robot ticks on table i can add over leaving it
         alone, ``U_i(m) - W_i``, for m = 0 .. tau (nondecreasing; ``f[0] = 0``)."""
         here = robot == self.cfg.table_positions[i]
-        wait = 0 if (here or robot is None) else self._trip(robot, i)[0]
+        wait = 0 if here else self._trip(robot, i)[0]
         key = (i, b, here, wait, tau)
         found = self._gain_cache.get(key)
         if found is None:
@@ -109,14 +109,13 @@ class GainSearch:
         return found
 
     def _implicit(self, t: int, robot) -> tuple[list[tuple[tuple[float, ...], int]], list[tuple[float, ...]]]:
-        """Gain vectors of every table left alone until tick t (robot away, any arrival time),
-        best ``f(tau)`` first, and their suffix maxima (``rest[k][m]``: the largest ``f[m]`` from
-        entry k on). The table at the robot's cell is not in the list (see gain_bound)."""
-        key = t
+        """Gain vectors of every table left alone until tick t, robot at ``robot``, best ``f(tau)``
+        first; and their suffix maxima (``rest[k][m]``: the largest ``f[m]`` from entry k on)."""
+        key = (t, robot)
         found = self._implicit_gains.get(key)
         if found is None:
             tau = int(self.remaining(t))
-            entries = sorted(((self._gains(b, None, tau, i), i) for i in range(self.n)
+            entries = sorted(((self._gains(b, robot, tau, i), i) for i in range(self.n)
                               if (b := self.chain(i, t)) is not None), key=lambda e: -e[0][-1])
             rest = [(0.0,) * (tau + 1)] * (len(entries) + 1)
             for k in range(len(entries) - 1, -1, -1):
@@ -133,9 +132,7 @@ class GainSearch:
         the ``tau`` best by ``f[tau]`` enter as copies of one item, their largest ``f[m]`` for
         every m). With ASK a branch may spend its ticks elsewhere, but each path touches at most
         ``tau`` tables: the ``tau`` largest ``f[tau]``. With arrivals, the sum of every ``f[tau]``.
-        Past ``relax_cap`` ticks, the reward bound of ``_long_bound``. The touched tables and the
-        one at the robot's cell are bounded from the robot's cell; the others come from one list
-        per tick that lets the robot arrive at any time (looser, shared by every node of the tick).
+        Past ``relax_cap`` ticks, the reward bound of ``_long_bound``.
         """
         tau = self.remaining(t)
         if tau <= 0:
@@ -143,12 +140,8 @@ class GainSearch:
         if tau > self._relax_cap:
             return self._long_bound(t, explicit, tau)
         tau = int(tau)
-        here_table = self._cell_table.get(robot)
-        if here_table is not None and here_table not in explicit:
-            explicit = dict(explicit)
-            explicit[here_table] = self.chain(here_table, t)
         items = [self._gains(b, robot, tau, i) for i, b in explicit.items()]
-        entries, rest = self._implicit(t, None)
+        entries, rest = self._implicit(t, robot)
         if self._may_branch:  # arrivals: every table may gain
             return sum(f[-1] for f in items) + sum(f[-1] for f, i in entries if i not in explicit)
         spare = rest[-1]
