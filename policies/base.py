@@ -18,7 +18,7 @@ from restaurant_marl import BeliefModel, BeliefState, RestaurantConfig
 from restaurant_marl.spaces import robot_obs_length
 from restaurant_marl.tracker import BeliefTracker
 
-__all__ = ["Policy", "Planner", "PlanResult", "best_action", "tie_tolerance"]
+__all__ = ["Policy", "Planner", "PlanResult", "best_action", "tie_tolerance", "discounted"]
 
 
 class PlanResult(NamedTuple):
@@ -44,6 +44,15 @@ class PlanResult(NamedTuple):
     def gap(self) -> float:
         """``upper - lower``: 0 when the value is exact."""
         return self.upper - self.lower
+
+
+def discounted(rewards, discount: float) -> float:
+    """``sum_k discount**k * rewards[k]``: a decision's tick rewards discounted from its first tick (M7)."""
+    total, weight = 0.0, 1.0
+    for r in rewards:
+        total += weight * r
+        weight *= discount
+    return total
 
 
 def tie_tolerance(value: float) -> float:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from restaurant_marl import NOOP, BeliefState, Kind, encode_action
-from restaurant_marl.table import is_waiting
+from restaurant_marl.table import REQUEST, TQ, is_waiting
 
-from .base import Policy, best_action
+from .base import Policy, best_action, discounted
 
 __all__ = ["RandomPolicy", "FCFSPolicy", "GreedyPolicy"]
 
@@ -34,8 +34,8 @@ class FCFSPolicy(Policy):
 
     def act_belief(self, belief: BeliefState) -> int:
         cfg = self.config
-        pending = [(tb.obs[7], -i) for i, tb in enumerate(belief.tables)
-                   if is_waiting(tb.obs) or tb.obs[3] == 8]
+        pending = [(tb.obs[TQ], -i) for i, tb in enumerate(belief.tables)
+                   if is_waiting(tb.obs) or tb.obs[REQUEST] == 8]
         if not pending:
             return NOOP
         table = -max(pending)[1]
@@ -62,5 +62,5 @@ class GreedyPolicy(Policy):
         q = {}
         for a in self.model.legal_actions(belief):
             rewards = self.model.step(belief, a).tick_rewards
-            q[a] = sum(self.discount ** k * r for k, r in enumerate(rewards))
+            q[a] = discounted(rewards, self.discount)
         return best_action(q)

@@ -20,6 +20,7 @@ import policies
 from restaurant_marl import Coordinator, Kind, RestaurantConfig, decode_action
 from restaurant_marl.robot import goto_reward
 from restaurant_marl.spaces import robot_observation
+from restaurant_marl.table import REQUEST
 
 from .stats import summary
 
@@ -78,15 +79,14 @@ def run_episode(task: Task) -> EpisodeResult:
         action = policy.act(obs, {})
         seconds.append(time.perf_counter() - start)
         robot, tick0 = coord.robot_position, coord.tick
-        before = [coord.table_state_tuple(i)[4] for i in range(cfg.n_tables)]
+        before = [obs[REQUEST] for obs in coord.observations()]
         result = coord.step(action)
         disc += sum(g ** (tick0 + k) * r for k, r in enumerate(result.tick_rewards))
         total += result.reward
         penalty += _waiting_penalty(cfg, robot, result)
         for i, request in enumerate(before):
-            state = coord.table_state_tuple(i)
-            if request == 7 and state[4] == 8:  # cash collected: the party leaves (M9)
-                leave.append(state[0])
+            if request == 7 and coord.observations()[i][REQUEST] == 8:  # the party leaves (M9)
+                leave.append(coord.table_state(i)["sat"])
         if task.trace:
             trace.append(_trace_row(coord, tick0, action, result))
     return EpisodeResult(task.policy, task.seed, disc, total, coord.tick, len(seconds), coord.terminated,

@@ -12,7 +12,7 @@ import time
 
 from restaurant_marl import BeliefState
 
-from .base import Planner, PlannerTimeout, PlanResult, best_action
+from .base import Planner, PlannerTimeout, PlanResult, best_action, discounted
 
 __all__ = ["ExhaustivePlanner"]
 
@@ -47,7 +47,7 @@ class ExhaustivePlanner(Planner):
         if step.ticks > h:
             return None
         g = self.discount
-        immediate = sum(g ** k * r for k, r in enumerate(step.tick_rewards))
+        immediate = discounted(step.tick_rewards, g)
         future = sum(p * self._value(nb, h - step.ticks, memo, deadline) for p, _, nb in step.outcomes)
         return immediate + g ** step.ticks * future
 

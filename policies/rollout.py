@@ -7,6 +7,7 @@ from typing import Callable
 
 from restaurant_marl import NOOP, BeliefModel, BeliefState
 
+from .base import discounted
 from .search import TableSearch
 
 __all__ = ["rollout_value"]
@@ -30,7 +31,7 @@ def rollout_value(model: BeliefModel, choose: Callable[[BeliefState], int], beli
         step = model.step(belief, choose(belief) if action is None else action)
         if step.ticks > ticks:
             step = model.step(belief, NOOP)
-        total += weight * sum(discount ** k * r for k, r in enumerate(step.tick_rewards))
+        total += weight * discounted(step.tick_rewards, discount)
         weight *= discount ** step.ticks
         ticks -= step.ticks
         action = None

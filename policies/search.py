@@ -11,6 +11,8 @@ import math
 from restaurant_marl import BeliefModel, Kind, TableBelief, TableOutcome, Tick
 from restaurant_marl.belief import tick_of
 
+from .base import discounted
+
 __all__ = ["TableSearch", "LOCAL_KINDS"]
 
 LOCAL_KINDS = (Kind.SERVE, Kind.FOOD_NOT_READY, Kind.BE_BACK, Kind.ASK)
@@ -36,11 +38,7 @@ class TableSearch:
         return found
 
     def discounted(self, rewards) -> float:
-        g, total, w = self.discount, 0.0, 1.0
-        for r in rewards:
-            total += w * r
-            w *= g
-        return total
+        return discounted(rewards, self.discount)
 
     # -- W: the value of a table left alone ------------------------------------------------
     def noop_value(self, tb: TableBelief, ticks: int | float) -> float:

@@ -9,6 +9,7 @@ import numpy as np
 from .actions import IllegalActionError
 from .config import RestaurantConfig
 from .coordinator import Coordinator, StepResult
+from .table import REQUEST
 
 __all__ = ["ROBOT", "table_agent", "agent_names", "table_finished", "robot_info", "check_table_action"]
 
@@ -26,7 +27,7 @@ def agent_names(config: RestaurantConfig) -> list[str]:
 
 def table_finished(coord: Coordinator, i: int) -> bool:
     """A table agent's task is complete: cleaned, and no new party can come (M14, E1)."""
-    return coord.config.arrival_prob == 0.0 and coord.table_state_tuple(i)[4] == 0
+    return coord.config.arrival_prob == 0.0 and coord.observations()[i][REQUEST] == 0
 
 
 def robot_info(coord: Coordinator, result: StepResult | None) -> dict[str, Any]:
