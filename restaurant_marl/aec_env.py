@@ -57,17 +57,17 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium.spaces import Discrete
 from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 
-from .agents import ROBOT, agent_names, check_table_action, robot_info, table_agent, table_finished
+from .agents import ROBOT, agent_names, agent_spaces, check_table_action, robot_info, table_agent, table_finished
 from .config import RestaurantConfig, make_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import robot_observation, robot_observation_space, table_observation, table_observation_space
+from .spaces import robot_observation, table_observation
 
 __all__ = ["env", "raw_env"]
+
 
 def env(**kwargs: Any) -> AECEnv:
     """The AEC env wrapped the PettingZoo way (order enforcing); M15 handles bad actions."""
@@ -87,12 +87,7 @@ class raw_env(RenderMixin, AECEnv):
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
         self._index = {a: i - 1 for i, a in enumerate(self.possible_agents)}
-        robot_space = robot_observation_space(self.config, include_belief)
-        table_space = table_observation_space(self.config)
-        self.observation_spaces = {a: robot_space if a == ROBOT else table_space for a in self.possible_agents}
-        self.action_spaces = {a: Discrete(self.config.n_actions if a == ROBOT else 1)
-                              for a in self.possible_agents}
-        self._last: StepResult | None = None
+        self.observation_spaces, self.action_spaces = agent_spaces(self.config, include_belief)
 
     def observation_space(self, agent: str):
         return self.observation_spaces[agent]
@@ -111,7 +106,6 @@ class raw_env(RenderMixin, AECEnv):
         self.infos[ROBOT] = robot_info(self.coordinator, None)
         self.agent_selection = ROBOT
         self._rewards_dirty = False
-        self._last = None
         self._robot_obs = None
         if self.render_mode == "human":
             self.render()
@@ -153,7 +147,7 @@ class raw_env(RenderMixin, AECEnv):
         self.agent_selection = self._next_live(agent)
 
     def _robot_step(self, result: StepResult) -> None:
-        self._last, self._robot_obs = result, None
+        self._robot_obs = None
         self._clear_rewards()
         self.rewards[ROBOT] = float(result.reward)
         for i, r in enumerate(result.table_rewards):

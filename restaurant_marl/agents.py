@@ -5,13 +5,16 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.spaces import Discrete, Space
 
 from .actions import IllegalActionError
 from .config import RestaurantConfig
 from .coordinator import Coordinator, StepResult
+from .spaces import robot_observation_space, table_observation_space
 from .table import REQUEST
 
-__all__ = ["ROBOT", "table_agent", "agent_names", "table_finished", "robot_info", "check_table_action"]
+__all__ = ["ROBOT", "table_agent", "agent_names", "agent_spaces", "table_finished", "robot_info",
+           "check_table_action"]
 
 ROBOT = "robot"
 
@@ -23,6 +26,14 @@ def table_agent(i: int) -> str:
 def agent_names(config: RestaurantConfig) -> list[str]:
     """``["robot", "table_0", ..., "table_{N-1}"]``: the robot first."""
     return [ROBOT] + [table_agent(i) for i in range(config.n_tables)]
+
+
+def agent_spaces(config: RestaurantConfig, include_belief: bool) -> tuple[dict[str, Space], dict[str, Space]]:
+    """Every agent's observation space (one object per kind) and its own action space."""
+    robot_obs, table_obs = robot_observation_space(config, include_belief), table_observation_space(config)
+    names = agent_names(config)
+    return ({a: robot_obs if a == ROBOT else table_obs for a in names},
+            {a: Discrete(config.n_actions if a == ROBOT else 1) for a in names})
 
 
 def table_finished(coord: Coordinator, i: int) -> bool:

@@ -11,14 +11,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium.spaces import Discrete
 from pettingzoo import ParallelEnv
 
-from .agents import ROBOT, agent_names, check_table_action, robot_info, table_finished
+from .agents import ROBOT, agent_names, agent_spaces, check_table_action, robot_info, table_finished
 from .config import RestaurantConfig, make_config
 from .coordinator import Coordinator
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import robot_observation, robot_observation_space, table_observation, table_observation_space
+from .spaces import robot_observation, table_observation
 
 __all__ = ["parallel_env"]
 
@@ -34,11 +33,8 @@ class parallel_env(RenderMixin, ParallelEnv):
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
         self.agents = self.possible_agents[:]
-        robot_space, table_space = robot_observation_space(self.config, include_belief), \
-            table_observation_space(self.config)
-        self.observation_spaces = {a: robot_space if a == ROBOT else table_space for a in self.possible_agents}
-        self.action_spaces = {a: Discrete(self.config.n_actions if a == ROBOT else 1)
-                              for a in self.possible_agents}
+        self.observation_spaces, self.action_spaces = agent_spaces(self.config, include_belief)
+        self._index = {a: i - 1 for i, a in enumerate(self.possible_agents)}
 
     def observation_space(self, agent: str):
         return self.observation_spaces[agent]
@@ -49,7 +45,7 @@ class parallel_env(RenderMixin, ParallelEnv):
     def _observe(self, agent: str) -> dict[str, np.ndarray]:
         if agent == ROBOT:
             return robot_observation(self.coordinator, self.include_belief)
-        return table_observation(self.coordinator, self.possible_agents.index(agent) - 1)
+        return table_observation(self.coordinator, self._index[agent])
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         self.coordinator.reset(seed)
@@ -71,7 +67,7 @@ class parallel_env(RenderMixin, ParallelEnv):
         rewards = {ROBOT: float(result.reward)}
         terminations, truncations = {ROBOT: result.terminated}, {ROBOT: result.truncated}
         for agent in self.agents[1:]:
-            i = self.possible_agents.index(agent) - 1
+            i = self._index[agent]
             rewards[agent] = float(result.table_rewards[i]) + (self.config.illegal_reward if penalized.get(agent) else 0.0)
             terminations[agent] = result.terminated or table_finished(self.coordinator, i)
             truncations[agent] = result.truncated

@@ -19,6 +19,7 @@ Table observation ``"observation"``: ``int32`` of length 9, the table's true sta
 from __future__ import annotations
 
 import itertools
+from typing import Sequence
 
 import numpy as np
 from gymnasium import spaces
@@ -27,13 +28,25 @@ from .config import RestaurantConfig
 from .coordinator import Coordinator
 
 __all__ = ["robot_observation_space", "table_observation_space", "robot_observation",
-           "table_observation", "robot_obs_length", "flat_observation_space", "flatten_observation"]
+           "table_observation", "robot_obs_length", "parse_robot_observation", "flat_observation_space",
+           "flatten_observation"]
 
 _OBS_HIGH = (3, 3, 2, 8, 1)  # food, water, cook, request, hand; then ts, tr, tq <= time_max
 
 
 def robot_obs_length(config: RestaurantConfig) -> int:
     return 2 + 8 * config.n_tables + (config.n_tables if config.enable_ask else 0)
+
+
+def parse_robot_observation(config: RestaurantConfig, vector: Sequence[int]) -> tuple[tuple[int, int],
+                                                                                     list[tuple[int, ...]], list[int]]:
+    """Split the robot's observation vector (the layout above): cell, table obs, readings."""
+    values = [int(v) for v in vector]
+    n = config.n_tables
+    robot = (values[0], values[1])
+    tables = [tuple(values[2 + 8 * i:10 + 8 * i]) for i in range(n)]
+    readings = values[2 + 8 * n:2 + 9 * n] if config.enable_ask else [-1] * n
+    return robot, tables, readings
 
 
 def _robot_bounds(config: RestaurantConfig) -> tuple[np.ndarray, np.ndarray]:

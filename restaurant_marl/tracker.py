@@ -12,19 +12,9 @@ from typing import Sequence
 
 from .belief import BeliefModel, BeliefState
 from .config import RestaurantConfig
+from .spaces import parse_robot_observation
 
-__all__ = ["BeliefTracker", "parse_robot_observation"]
-
-
-def parse_robot_observation(config: RestaurantConfig, vector: Sequence[int]) -> tuple[tuple[int, int],
-                                                                                     list[tuple[int, ...]], list[int]]:
-    """Split the robot's observation vector (see :mod:`restaurant_marl.spaces`): cell, table obs, readings."""
-    values = [int(v) for v in vector]
-    n = config.n_tables
-    robot = (values[0], values[1])
-    tables = [tuple(values[2 + 8 * i:10 + 8 * i]) for i in range(n)]
-    readings = values[2 + 8 * n:2 + 9 * n] if config.enable_ask else [-1] * n
-    return robot, tables, readings
+__all__ = ["BeliefTracker"]
 
 
 class BeliefTracker:
