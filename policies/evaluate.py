@@ -79,13 +79,14 @@ def run_episode(task: Task) -> EpisodeResult:
         action = policy.act(obs, {})
         seconds.append(time.perf_counter() - start)
         robot, tick0 = coord.robot_position, coord.tick
-        before = [obs[REQUEST] for obs in coord.observations()]
+        before = [table[REQUEST] for table in coord.observations()]
         result = coord.step(action)
         disc += sum(g ** (tick0 + k) * r for k, r in enumerate(result.tick_rewards))
         total += result.reward
         penalty += _waiting_penalty(cfg, robot, result)
+        after = coord.observations()
         for i, request in enumerate(before):
-            if request == 7 and coord.observations()[i][REQUEST] == 8:  # the party leaves (M9)
+            if request == 7 and after[i][REQUEST] == 8:  # the party leaves (M9)
                 leave.append(coord.table_state(i)["sat"])
         if task.trace:
             trace.append(_trace_row(coord, tick0, action, result))
