@@ -15,6 +15,7 @@ argument in full.
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import math
 import time
@@ -58,6 +59,7 @@ class GainSearch:
         self._cell_table = {cell: i for i, cell in enumerate(cfg.table_positions)}
         self._n_kinds = cfg.n_kinds
         self._implicit_gains: dict[tuple, tuple] = {}
+        self._anywhere_cache: dict[int, tuple] = {}
         self._gain_cache: dict[tuple, tuple[float, ...]] = {}
         self._decoded = [decode_action(cfg, a) for a in range(cfg.n_actions)]
         self._trips: dict[tuple, tuple[int, float]] = {}
@@ -99,7 +101,9 @@ class GainSearch:
         """``f[m]``: what spending at most m robot ticks on table i can add over leaving it
         alone, ``U_i(m) - W_i``, for m = 0 .. tau (nondecreasing; ``f[0] = 0``)."""
         here = robot == self.cfg.table_positions[i]
-        wait = 0 if here else self._trip(robot, i)[0]
+        return self._gain_vector(i, b, here, 0 if here else self._trip(robot, i)[0], tau)
+
+    def _gain_vector(self, i: int, b: TableBelief, here: bool, wait: int, tau: int) -> tuple[float, ...]:
         key = (i, b, here, wait, tau)
         found = self._gain_cache.get(key)
         if found is None:
@@ -156,12 +160,53 @@ class GainSearch:
             return sum(sorted((f[-1] for f in items), reverse=True)[:tau])
         best = [0.0] * (tau + 1)  # best[c]: the most gain from the items with c ticks
         for f in items:
-            if f[-1] > 0.0:
-                best = [max(best[c - m] + f[m] for m in range(c + 1)) for c in range(tau + 1)]
+            best = _add_item(best, f)
         if spare[-1] > 0.0:  # any number of the remaining tables, each at most spare
             for c in range(1, tau + 1):
                 best[c] = max(best[c], max(best[c - m] + spare[m] for m in range(1, c + 1)))
         return best[tau]
+
+    def quick_bound(self, t: int, robot, explicit: dict[int, TableBelief]) -> float:
+        """A looser bound than ``gain_bound`` at a fraction of its cost: the untouched tables away
+        from the robot count as if the robot could set off from any cell at any time (``wait =
+        0``, which only widens every first-arrival restriction), so their part is one summary
+        per tick shared by every node (``_anywhere``). ``_expand`` orders and prunes by it and
+        computes ``gain_bound`` only for the actions it cannot prune."""
+        tau = self.remaining(t)
+        if tau <= 0:
+            return 0.0
+        if tau > self._relax_cap:
+            return self._long_bound(t, explicit, tau)
+        tau = int(tau)
+        items = [self._gains(b, robot, tau, i) for i, b in explicit.items()]
+        i = self._cell_table.get(robot)
+        if i is not None and i not in explicit and (b := self.chain(i, t)) is not None:
+            items.append(self._gain_vector(i, b, True, 0, tau))  # the robot's own table: local actions too
+        knapsack, largest, total = self._anywhere(t, tau)
+        if self._may_branch:
+            return total + sum(f[-1] for f in items)
+        if self._ask:
+            return sum(sorted(largest + [f[-1] for f in items], reverse=True)[:tau])
+        for f in items:
+            knapsack = _add_item(knapsack, f)
+        return knapsack[tau]
+
+    def _anywhere(self, t: int, tau: int) -> tuple[list[float], list[float], float]:
+        """Over every table left alone until tick t, robot anywhere (``wait = 0``, not at the
+        table): the knapsack of their gain vectors, their ``tau`` largest ``f[tau]``, and the sum
+        of all ``f[tau]``. Extra items only raise each of the three, so a node's touched tables
+        may stay in."""
+        found = self._anywhere_cache.get(t)
+        if found is None:
+            vectors = [self._gain_vector(i, b, False, 0, tau) for i in range(self.n)
+                       if (b := self.chain(i, t)) is not None]
+            knapsack = [0.0] * (tau + 1)
+            if not (self._ask or self._may_branch):
+                for f in vectors:
+                    knapsack = _add_item(knapsack, f)
+            last = sorted((f[-1] for f in vectors), reverse=True)
+            found = self._anywhere_cache[t] = (knapsack, last[:tau], sum(last))
+        return found
 
     def _long_bound(self, t: int, explicit: dict[int, TableBelief], tau) -> float:
         """Touched tables earn at most ``max_tick_reward`` per tick in all (one table is acted on
@@ -201,25 +246,38 @@ class GainSearch:
                 keep_bounds: bool = False) -> dict[int, float]:
         """Q-gains of the actions at a node, best bound first, stopping when no bound can win.
 
-        With ``keep_bounds`` the pruned actions are reported too, by their optimistic bound."""
+        Lazy bounds: every action enters with its ``quick_bound``; the best one left is refined
+        to ``gain_bound`` and put back, and an action is searched only when its refined bound
+        is the best left. With ``keep_bounds`` the pruned actions are reported too, by their
+        refined bound."""
         self.nodes += 1
         if time.perf_counter() > self.deadline:
             raise PlannerTimeout
-        candidates = [m for a in self._legal(t, robot, explicit)
-                      if (m := self._move(t, robot, explicit, a)) is not None]
-        candidates.sort(key=lambda m: (-m[0], m[1]))
+        heap = [(-m[0], a, m) for a in self._legal(t, robot, explicit)
+                if (m := self._move(t, robot, explicit, a)) is not None]
+        heapq.heapify(heap)
         q: dict[int, float] = {}
         best = -math.inf
-        for optimistic, a, delta, d, children in candidates:
+        while heap:
+            optimistic = -heap[0][0]
             if optimistic < best - tie_tolerance(best) if root else optimistic <= best:
-                if keep_bounds:
-                    q[a] = optimistic
-                    continue
                 break
-            future = sum(p * self.gain(t + d, r, ex) for p, r, ex in children)
-            q[a] = delta + self.g ** d * future
+            _, a, move = heapq.heappop(heap)
+            bound, refined, delta, d, children = move
+            if not refined:
+                bound = min(bound, self._refine(t, delta, d, children))
+                heapq.heappush(heap, (-bound, a, (bound, True, delta, d, children)))
+                continue
+            q[a] = delta + self.g ** d * sum(p * self.gain(t + d, r, ex) for p, r, ex in children)
             best = max(best, q[a])
+        if keep_bounds:
+            for _, a, (bound, refined, delta, d, children) in heap:
+                q[a] = bound if refined else min(bound, self._refine(t, delta, d, children))
         return q
+
+    def _refine(self, t: int, delta: float, d: int, children: list) -> float:
+        """An action's optimistic Q-gain by ``gain_bound``, the tighter and costlier bound."""
+        return delta + self.g ** d * sum(p * self.gain_bound(t + d, r, ex) for p, r, ex in children)
 
     def _legal(self, t: int, robot, explicit: dict[int, TableBelief]) -> list[int]:
         """The legal actions (M5) without building the joint belief."""
@@ -244,7 +302,8 @@ class GainSearch:
         return found
 
     def _move(self, t, robot, explicit, a):
-        """(optimistic gain, action, delta, ticks, children) for action a, or None if it does not fit."""
+        """(optimistic gain, whether it is the refined bound, delta, ticks, children) for action
+        a, or None if it does not fit."""
         cfg, tau = self.cfg, self.remaining(t)
         kind, j = self._decoded[a]
         d, bonus = self._trip(robot, j) if kind == Kind.GOTO else (1, 0.0)
@@ -271,10 +330,9 @@ class GainSearch:
                 child[i] = b
             children.append((p, new_robot, child))
         if t + d >= self.depth and self.leaf == "noop":
-            optimistic = delta
-        else:
-            optimistic = delta + self.g ** d * sum(p * self.gain_bound(t + d, r, ex) for p, r, ex in children)
-        return optimistic, a, delta, d, children
+            return delta, True, delta, d, children
+        quick = delta + self.g ** d * sum(p * self.quick_bound(t + d, r, ex) for p, r, ex in children)
+        return quick, False, delta, d, children
 
 
 class MTPPlanner(Planner):
@@ -314,3 +372,11 @@ class MTPPlanner(Planner):
         action = best_action(q)
         return PlanResult(action, q[action], q, search.nodes, time.perf_counter() - start,
                           lower=q[action], upper=q[action], depth=h)
+
+
+def _add_item(best: list[float], f: tuple[float, ...]) -> list[float]:
+    """Knapsack over robot ticks: ``best[c]`` after adding an item worth ``f[m]`` for m ticks."""
+    if f[-1] <= 0.0:
+        return best
+    return [max(best[c - m] + f[m] for m in range(c + 1)) for c in range(len(best))]
+

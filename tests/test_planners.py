@@ -215,13 +215,24 @@ def test_act_reads_flat_observations_too():
                                  RestaurantConfig(n_tables=3, arrival_prob=0.2, time_max=6),
                                  RestaurantConfig(n_tables=5, goto_accrues_wait_penalty=True)],
                          ids=["N5", "N4-ask", "N3-arrivals", "N5-accrue"])
-def test_mtp_gain_bound_is_admissible(cfg):
-    """The bound MTP prunes with is never below the exact gain it bounds (docs/planners.md, step 3)."""
+def test_mtp_bounds_are_admissible(cfg):
+    """Both bounds MTP prunes with, the quick one and the refined one, are never below the exact
+    gain they bound, at the root and after every first action (docs/planners.md, steps 3-4)."""
     from policies.mtp import GainSearch
     planner = policies.make("mtp", cfg, horizon=4)
+    checked = 0
     for belief in mid_episode_beliefs(cfg, 6, seed=21):
         for h in (2, 3, 4):
             search = GainSearch(planner, belief, target=h, depth=h)
-            gains, _ = search.root_q()
-            exact = max(gains.values())
-            assert search.gain_bound(0, belief.robot, {}) >= exact - 1e-9 * max(1.0, abs(exact))
+            nodes = [(0, belief.robot, {})]
+            for a in planner.model.legal_actions(belief):
+                move = search._move(0, belief.robot, {}, a)
+                if move is not None:
+                    nodes += [(move[3], robot, explicit) for _, robot, explicit in move[4]]
+            for t, robot, explicit in nodes:
+                exact = search.gain(t, robot, explicit)
+                tolerance = 1e-9 * max(1.0, abs(exact))
+                assert search.gain_bound(t, robot, explicit) >= exact - tolerance
+                assert search.quick_bound(t, robot, explicit) >= exact - tolerance
+                checked += exact > 0
+    assert checked > 20  # the bounds were tested where there is something to gain
