@@ -64,7 +64,7 @@ class AdaptiveMTPPlanner(MTPPlanner):
         rollouts = self._rollouts(belief, target, tables) if self.rollout and target > 1 else {}
         while depth <= min(self.max_depth, target):
             try:
-                lower, upper, base, n = self._bounds(belief, target, depth, tables, deadline)
+                lower, upper, n = self._bounds(belief, target, depth, tables, deadline)
             except PlannerTimeout:
                 break
             if depth < target:
@@ -101,4 +101,4 @@ class AdaptiveMTPPlanner(MTPPlanner):
         upper = {a: base + g for a, g in upper_gain.items()}
         for a in lower:
             upper[a] = max(upper.get(a, -math.inf), lower[a])  # a tie of float noise never inverts them
-        return lower, upper, base, low.nodes + high.nodes
+        return lower, upper, low.nodes + high.nodes

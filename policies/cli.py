@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import platform
 import sys
 from pathlib import Path
@@ -199,8 +200,8 @@ def _plot(path: Path, summary: dict[str, Any], differences: dict[str, Any]) -> N
     means = [summary[n]["discounted_return"]["mean"] for n in names]
     lows = [summary[n]["discounted_return"]["ci95"][0] for n in names]
     highs = [summary[n]["discounted_return"]["ci95"][1] for n in names]
-    err = [[m - lo if lo == lo else 0 for m, lo in zip(means, lows)],
-           [hi - m if hi == hi else 0 for m, hi in zip(means, highs)]]
+    err = [[0 if math.isnan(lo) else m - lo for m, lo in zip(means, lows)],  # NaN: one episode, no CI
+           [0 if math.isnan(hi) else hi - m for m, hi in zip(means, highs)]]
     secs = [summary[n]["decision_seconds"]["mean"] for n in names]
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
     left.bar(names, means, yerr=err, capsize=6, color="#4c72b0")
