@@ -223,44 +223,56 @@ class GainSearch:
     def root_q(self) -> tuple[dict[int, float], float]:
         """Gains of the root actions that could be best (the rest are pruned); and sum_i W_i."""
         base = sum(self.tables.noop_value(tb, self.target) for tb in self.root.tables)
-        return self._expand(0, self.root.robot, {}, root=True), base
+        return self._expand(0, self.root.robot, {}, root=True)[0], base
 
     def root_all(self) -> dict[int, float]:
         """Upper bounds on the gain of every root action: the explored ones exactly as searched,
-        the pruned ones by their optimistic bound (both are valid upper bounds with ``leaf="bound"``)."""
-        q = self._expand(0, self.root.robot, {}, root=True, keep_bounds=True)
-        return q
+        the others by their optimistic bound (both are valid upper bounds with ``leaf="bound"``)."""
+        exact, bounds, _ = self._expand(0, self.root.robot, {}, root=True, keep_bounds=True)
+        return {**bounds, **exact}
 
     def gain(self, t: int, robot, explicit: dict[int, TableBelief]) -> float:
+        """The node's gain (exact)."""
+        return self._gain_above(t, robot, explicit, -math.inf)[0]
+
+    def _gain_above(self, t: int, robot, explicit: dict[int, TableBelief], floor: float) -> tuple[float, bool]:
+        """``(gain, True)`` if the node's gain is above ``floor``; else ``(u, False)`` with an upper
+        bound ``u <= floor``: a parent that only needs to beat ``floor`` stops there."""
         if self.remaining(t) <= 0:
-            return 0.0
+            return 0.0, True
         if t >= self.depth:
-            return 0.0 if self.leaf == "noop" else self.gain_bound(t, robot, explicit)
+            return (0.0 if self.leaf == "noop" else self.gain_bound(t, robot, explicit)), True
         key = (t, robot, tuple(sorted(explicit.items())))
         found = self._memo.get(key)
-        if found is None:
-            found = self._memo[key] = max(self._expand(t, robot, explicit, root=False).values())
+        if found is None or not (found[1] or found[0] <= floor):
+            exact, _, upper = self._expand(t, robot, explicit, root=False, floor=floor)
+            best = max(exact.values(), default=-math.inf)
+            found = self._memo[key] = (best, True) if best >= upper else (upper, False)
         return found
 
-    def _expand(self, t: int, robot, explicit: dict[int, TableBelief], root: bool,
-                keep_bounds: bool = False) -> dict[int, float]:
-        """Q-gains of the actions at a node, best bound first, stopping when no bound can win.
+    def _expand(self, t: int, robot, explicit: dict[int, TableBelief], root: bool, floor: float = -math.inf,
+                keep_bounds: bool = False) -> tuple[dict[int, float], dict[int, float], float]:
+        """The node's exact Q-gains for the actions that could be best or beat ``floor``, upper
+        bounds for the others that were looked at, and the largest of those bounds.
 
-        Lazy bounds: every action enters with its ``quick_bound``; the best one left is refined
-        to ``gain_bound`` and put back, and an action is searched only when its refined bound
-        is the best left. With ``keep_bounds`` the pruned actions are reported too, by their
-        refined bound."""
+        Best bound first: every action enters with its ``quick_bound``; the best one left is
+        refined to ``gain_bound`` and put back, and an action is searched only when its refined
+        bound is the best left and beats the cut (the best exact value, or ``floor`` if higher),
+        its child with the floor it must beat to matter. With ``keep_bounds`` every action is
+        reported, the unsearched ones by their refined bound."""
         self.nodes += 1
         if time.perf_counter() > self.deadline:
             raise PlannerTimeout
         heap = [(-m[0], a, m) for a in self._legal(t, robot, explicit)
                 if (m := self._move(t, robot, explicit, a)) is not None]
         heapq.heapify(heap)
-        q: dict[int, float] = {}
+        exact: dict[int, float] = {}
+        bounds: dict[int, float] = {}
         best = -math.inf
         while heap:
             optimistic = -heap[0][0]
-            if optimistic < best - tie_tolerance(best) if root else optimistic <= best:
+            cut = max(best - 2 * tie_tolerance(best), floor) if root else max(best, floor)
+            if optimistic < cut if root else optimistic <= cut:
                 break
             _, a, move = heapq.heappop(heap)
             bound, refined, delta, d, children = move
@@ -268,12 +280,22 @@ class GainSearch:
                 bound = min(bound, self._refine(t, delta, d, children))
                 heapq.heappush(heap, (-bound, a, (bound, True, delta, d, children)))
                 continue
-            q[a] = delta + self.g ** d * sum(p * self.gain(t + d, r, ex) for p, r, ex in children)
-            best = max(best, q[a])
+            scale = self.g ** d
+            if len(children) == 1:  # one successor: it only has to beat what makes a count here
+                _, r, ex = children[0]
+                value, known = self._gain_above(t + d, r, ex, (cut - delta) / scale)
+            else:
+                value, known = sum(p * self.gain(t + d, r, ex) for p, r, ex in children), True
+            if known:
+                exact[a] = delta + scale * value
+                best = max(best, exact[a])
+            else:
+                bounds[a] = delta + scale * value
+        upper = max([-heap[0][0]] if heap else [], default=-math.inf)
         if keep_bounds:
             for _, a, (bound, refined, delta, d, children) in heap:
-                q[a] = bound if refined else min(bound, self._refine(t, delta, d, children))
-        return q
+                bounds[a] = bound if refined else min(bound, self._refine(t, delta, d, children))
+        return exact, bounds, max([upper, *bounds.values()])
 
     def _refine(self, t: int, delta: float, d: int, children: list) -> float:
         """An action's optimistic Q-gain by ``gain_bound``, the tighter and costlier bound."""

@@ -236,3 +236,27 @@ def test_mtp_bounds_are_admissible(cfg):
                 assert search.quick_bound(t, robot, explicit) >= exact - tolerance
                 checked += exact > 0
     assert checked > 20  # the bounds were tested where there is something to gain
+
+
+@pytest.mark.parametrize("cfg", [RestaurantConfig(n_tables=5), RestaurantConfig(n_tables=4, enable_ask=True)],
+                         ids=["N5", "N4-ask"])
+def test_mtp_node_above_its_floor_is_exact_and_below_it_is_bounded(cfg):
+    """A node asked to beat a floor returns its exact gain when the gain is above the floor, and
+    otherwise an upper bound no higher than the floor, memo or not (docs/planners.md, step 4)."""
+    from policies.mtp import GainSearch
+    planner = policies.make("mtp", cfg, horizon=4)
+    cut_short = 0
+    for belief in mid_episode_beliefs(cfg, 5, seed=8):
+        exact_search = GainSearch(planner, belief, target=4, depth=4)
+        exact = exact_search.gain(0, belief.robot, {})
+        shared = GainSearch(planner, belief, target=4, depth=4)  # one memo across the floors
+        for offset in (5.0, 1.0, 1e-6, -1e-6, -1.0, 0.5, -5.0):
+            floor = exact + offset
+            for search in (shared, GainSearch(planner, belief, target=4, depth=4)):
+                value, known = search._gain_above(0, belief.robot, {}, floor)
+                if known:
+                    assert value == pytest.approx(exact, rel=1e-12, abs=1e-12)
+                else:
+                    assert exact <= floor and exact - 1e-9 <= value <= floor
+                    cut_short += 1
+    assert cut_short > 5  # floors above the gain did stop searches early
