@@ -52,20 +52,24 @@ def main() -> None:
     print(f"machine: {describe()}")
     print(f"mean seconds per decision over {args.beliefs} beliefs per N; discount 0.95"
           + ("; ASK enabled" if args.ask else ""))
-    print(f"{'N':>3} {'h':>2} {'exhaustive s':>13} {'mtp s':>9} {'mtp max s':>9} {'speedup':>9} {'values':>8}")
+    print(f"{'N':>3} {'h':>2} {'exhaustive s':>13} {'mtp s':>9} {'mtp max s':>9} {'speedup':>9} {'values':>8}"
+          f" {'ex nodes':>9} {'mtp nodes':>9}")
     for n in (int(x) for x in args.tables.split(",")):
         cfg, bs = beliefs(n, args.beliefs, seed=n, ask=args.ask)
         for h in (int(x) for x in args.horizons.split(",")):
             ex = policies.make("exhaustive", cfg, horizon=h, time_budget=args.budget)
             mtp = policies.make("mtp", cfg, horizon=h)
             ex_times, mtp_times, equal, timeout = [], [], True, False
+            ex_nodes, mtp_nodes = [], []
             for b in bs:
                 r_m, t_m = timed(mtp, b)
                 mtp_times.append(t_m)
+                mtp_nodes.append(r_m.nodes)
                 if timeout:
                     continue
                 r_e, t_e = timed(ex, b)
                 ex_times.append(t_e)
+                ex_nodes.append(r_e.nodes)
                 if r_e.timed_out:
                     timeout = True
                     continue
@@ -75,8 +79,9 @@ def main() -> None:
             ex_text = f"timeout>{args.budget:g}" if timeout else f"{e_mean:.4f}"
             speed = (">" if timeout else "") + f"{(args.budget if timeout else e_mean) / m_mean:,.0f}x"
             check = "n/a" if timeout else ("equal" if equal else "DIFFER")
-            print(f"{n:>3} {h:>2} {ex_text:>13} {m_mean:>9.4f} {max(mtp_times):>9.4f} {speed:>9} {check:>8}",
-                  flush=True)
+            ex_count = "n/a" if timeout else f"{np.mean(ex_nodes):.0f}"
+            print(f"{n:>3} {h:>2} {ex_text:>13} {m_mean:>9.4f} {max(mtp_times):>9.4f} {speed:>9} {check:>8}"
+                  f" {ex_count:>9} {np.mean(mtp_nodes):>9.1f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -8,9 +8,11 @@ best plan over leaving everyone alone. An action on table j changes only j's ter
 shared by every node at the same tick; (b) bounds a node's gain with single-table values
 ``U_i(m)`` (table i with a dedicated robot that spends at most m ticks on it and may come from
 any origin): the plan's ``tau`` ticks split among the tables, a small knapsack; and prunes the
-actions whose bound cannot beat the best found. ASK readings and arrivals branch as in the
-exact recursion, so different branches may attend different tables. docs/planners.md has the
-argument in full.
+actions whose bound cannot beat the best found. Bounds are lazy (a cheap one first, the knapsack
+only for the actions it cannot prune), and each searched successor gets the floor it must beat
+to matter, below which it stops with a bound. ASK readings and arrivals branch as in the exact
+recursion, so different branches may attend different tables. docs/planners.md has the argument
+in full.
 """
 
 from __future__ import annotations
@@ -275,31 +277,41 @@ class GainSearch:
             if optimistic < cut if root else optimistic <= cut:
                 break
             _, a, move = heapq.heappop(heap)
-            bound, refined, delta, d, children = move
-            if not refined:
-                bound = min(bound, self._refine(t, delta, d, children))
-                heapq.heappush(heap, (-bound, a, (bound, True, delta, d, children)))
+            bound, child_bounds, delta, d, children = move
+            if child_bounds is None:
+                bound, child_bounds = self._refine(t, delta, d, children, bound)
+                heapq.heappush(heap, (-bound, a, (bound, child_bounds, delta, d, children)))
                 continue
-            scale = self.g ** d
-            if len(children) == 1:  # one successor: it only has to beat what makes a count here
-                _, r, ex = children[0]
-                value, known = self._gain_above(t + d, r, ex, (cut - delta) / scale)
-            else:
-                value, known = sum(p * self.gain(t + d, r, ex) for p, r, ex in children), True
+            value, known = self._successors(t + d, children, child_bounds, (cut - delta) / self.g ** d)
+            (exact if known else bounds)[a] = delta + self.g ** d * value
             if known:
-                exact[a] = delta + scale * value
                 best = max(best, exact[a])
-            else:
-                bounds[a] = delta + scale * value
         upper = max([-heap[0][0]] if heap else [], default=-math.inf)
         if keep_bounds:
-            for _, a, (bound, refined, delta, d, children) in heap:
-                bounds[a] = bound if refined else min(bound, self._refine(t, delta, d, children))
+            for _, a, (bound, child_bounds, delta, d, children) in heap:
+                bounds[a] = bound if child_bounds is not None else self._refine(t, delta, d, children, bound)[0]
         return exact, bounds, max([upper, *bounds.values()])
 
-    def _refine(self, t: int, delta: float, d: int, children: list) -> float:
-        """An action's optimistic Q-gain by ``gain_bound``, the tighter and costlier bound."""
-        return delta + self.g ** d * sum(p * self.gain_bound(t + d, r, ex) for p, r, ex in children)
+    def _successors(self, t: int, children: list, child_bounds: list[float], need: float) -> tuple[float, bool]:
+        """An action's expected gain over its successors if it is above ``need`` (exact, True);
+        else an upper bound at most ``need`` (False). Each successor in turn gets the floor it
+        must beat for the sum to beat ``need``, with the successors still to come at their
+        bounds; the first that cannot stops the rest (docs/planners.md, step 4)."""
+        done = 0.0
+        for k, (p, robot, explicit) in enumerate(children):
+            rest = sum(q * u for (q, _, _), u in zip(children[k + 1:], child_bounds[k + 1:]))
+            value, known = self._gain_above(t, robot, explicit, (need - done - rest) / p)
+            done += p * value
+            if not known:
+                return done + rest, False
+        return done, True
+
+    def _refine(self, t: int, delta: float, d: int, children: list, quick: float) -> tuple[float, list[float]]:
+        """An action's optimistic Q-gain by ``gain_bound``, the tighter and costlier bound (or
+        its quick bound if lower), and each successor's ``gain_bound``."""
+        child_bounds = [self.gain_bound(t + d, r, ex) for _, r, ex in children]
+        refined = delta + self.g ** d * sum(p * u for (p, _, _), u in zip(children, child_bounds))
+        return min(quick, refined), child_bounds
 
     def _legal(self, t: int, robot, explicit: dict[int, TableBelief]) -> list[int]:
         """The legal actions (M5) without building the joint belief."""
@@ -324,8 +336,8 @@ class GainSearch:
         return found
 
     def _move(self, t, robot, explicit, a):
-        """(optimistic gain, whether it is the refined bound, delta, ticks, children) for action
-        a, or None if it does not fit."""
+        """(optimistic gain, the successors' refined bounds or None while only the quick bound is
+        known, delta, ticks, children) for action a, or None if it does not fit."""
         cfg, tau = self.cfg, self.remaining(t)
         kind, j = self._decoded[a]
         d, bonus = self._trip(robot, j) if kind == Kind.GOTO else (1, 0.0)
@@ -352,9 +364,9 @@ class GainSearch:
                 child[i] = b
             children.append((p, new_robot, child))
         if t + d >= self.depth and self.leaf == "noop":
-            return delta, True, delta, d, children
+            return delta, [0.0] * len(children), delta, d, children
         quick = delta + self.g ** d * sum(p * self.quick_bound(t + d, r, ex) for p, r, ex in children)
-        return quick, False, delta, d, children
+        return quick, None, delta, d, children
 
 
 class MTPPlanner(Planner):
