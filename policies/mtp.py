@@ -54,33 +54,21 @@ class GainSearch:
         self.n = cfg.n_tables
         self._memo: dict = {}
         self._chains: list[list[TableBelief | None]] = [[tb] for tb in root.tables]
-        self._options = tuple(self._goto_options(i) for i in range(self.n))
+        layout = planner.layout
+        arrivals = cfg.arrival_prob > 0
+        self._options = layout.options(root.robot, tuple(arrivals or not tb.empty for tb in root.tables))
         self._relax_cap = planner.relax_cap
         self._may_branch = cfg.arrival_prob > 0  # only arrivals make a NOOP chain branch
         self._ask = cfg.enable_ask
-        self._cell_table = {cell: i for i, cell in enumerate(cfg.table_positions)}
+        self._cell_table = layout.cell_table
         self._n_kinds = cfg.n_kinds
         self._implicit_gains: dict[tuple, tuple] = {}
         self._anywhere_cache: dict[int, tuple] = {}
         self._gain_cache: dict[tuple, tuple[float, ...]] = {}
-        self._decoded = [decode_action(cfg, a) for a in range(cfg.n_actions)]
-        self._trips: dict[tuple, tuple[int, float]] = {}
+        self._decoded = layout.decoded
+        self._trip = layout.trip
 
     # -- per-table pieces -----------------------------------------------------------------
-    def _goto_options(self, i: int) -> tuple:
-        """(duration, distance) of the cheapest trip to table i per duration, from any cell the
-        robot can stand on during this decision (its cell now, and the other tables' cells)."""
-        cfg, cell = self.cfg, self.cfg.table_positions[i]
-        arrivals = cfg.arrival_prob > 0
-        origins = {self.root.robot} | {cfg.table_positions[j] for j, tb in enumerate(self.root.tables)
-                                      if j != i and (arrivals or not tb.empty)}
-        origins.discard(cell)
-        best: dict[int, int] = {}
-        for o in origins:
-            d, dist = goto_duration(cfg, o, cell), manhattan(o, cell)
-            best[d] = min(dist, best.get(d, dist))
-        return tuple(sorted(best.items()))
-
     def chain(self, i: int, t: int) -> TableBelief | None:
         """Table i at tick t if left alone since the root, or None once its NOOP chain branches."""
         chain = self._chains[i]
@@ -265,8 +253,8 @@ class GainSearch:
         self.nodes += 1
         if time.perf_counter() > self.deadline:
             raise PlannerTimeout
-        heap = [(-m[0], a, m) for a in self._legal(t, robot, explicit)
-                if (m := self._move(t, robot, explicit, a)) is not None]
+        first = self._first_bounds(t, robot, explicit)
+        heap = [(-bound, a, None) for a in self._legal(t, robot, explicit) if (bound := first(a)) is not None]
         heapq.heapify(heap)
         exact: dict[int, float] = {}
         bounds: dict[int, float] = {}
@@ -277,6 +265,11 @@ class GainSearch:
             if optimistic < cut if root else optimistic <= cut:
                 break
             _, a, move = heapq.heappop(heap)
+            if move is None:  # only the first bound so far: the quick bound needs the outcome
+                move = self._move(t, robot, explicit, a)
+                move = (min(move[0], optimistic), *move[1:])
+                heapq.heappush(heap, (-move[0], a, move))
+                continue
             bound, child_bounds, delta, d, children = move
             if child_bounds is None:
                 bound, child_bounds = self._refine(t, delta, d, children, bound)
@@ -288,9 +281,42 @@ class GainSearch:
                 best = max(best, exact[a])
         upper = max([-heap[0][0]] if heap else [], default=-math.inf)
         if keep_bounds:
-            for _, a, (bound, child_bounds, delta, d, children) in heap:
+            for neg, a, move in heap:
+                bound, child_bounds, delta, d, children = move or self._move(t, robot, explicit, a)
+                bound = min(bound, -neg)
                 bounds[a] = bound if child_bounds is not None else self._refine(t, delta, d, children, bound)[0]
         return exact, bounds, max([upper, *bounds.values()])
+
+    def _first_bounds(self, t: int, robot, explicit: dict[int, TableBelief]):
+        """The bound each action enters the queue with, before its outcome is computed (None:
+        it does not fit). Without ASK and arrivals, for an action of d ticks on table j: j
+        gains at most ``f_j[m]`` from this node with m >= d ticks, a touched table at most its
+        ``f[m]`` from this node, an untouched one at most ``gamma**d`` times its gain from
+        tick t + d with the robot anywhere; the best split of the ticks, with one knapsack of
+        the others per d shared by every action (a table may appear twice: only looser)."""
+        tau = self.remaining(t)
+        simple = not (self._ask or self._may_branch) and tau <= self._relax_cap
+        tau = int(tau) if simple else tau
+        touched = [self._gains(b, robot, tau, i) for i, b in explicit.items()] if simple else []
+        others: dict[int, list[float]] = {}
+
+        def bound(a: int) -> float | None:
+            kind, j = self._decoded[a]
+            d = self._trip(robot, j)[0] if kind == Kind.GOTO else 1
+            if d > tau:
+                return None
+            if not simple or j is None:
+                return math.inf
+            rest = others.get(d)
+            if rest is None:
+                scale = self.g ** d
+                rest = [scale * v for v in self._anywhere(t + d, tau - d)[0]] if tau > d else [0.0]
+                for f in touched:
+                    rest = _add_item(rest, f[:tau - d + 1])
+                others[d] = rest
+            f = self._gains(self.belief(j, t, explicit), robot, tau, j)
+            return max(f[m] + rest[tau - m] for m in range(d, tau + 1))
+        return bound
 
     def _successors(self, t: int, children: list, child_bounds: list[float], need: float) -> tuple[float, bool]:
         """An action's expected gain over its successors if it is above ``need`` (exact, True);
@@ -326,15 +352,6 @@ class GainSearch:
                 actions.append(1 + i * k)
         return actions
 
-    def _trip(self, robot, j: int) -> tuple[int, float]:
-        """GOTO(j)'s ticks and first-tick reward from ``robot`` (M6, M11), cached."""
-        key = (robot, j)
-        found = self._trips.get(key)
-        if found is None:
-            cell = self.cfg.table_positions[j]
-            found = self._trips[key] = (goto_duration(self.cfg, robot, cell), -manhattan(robot, cell) / 3.0)
-        return found
-
     def _move(self, t, robot, explicit, a):
         """(optimistic gain, the successors' refined bounds or None while only the quick bound is
         known, delta, ticks, children) for action a, or None if it does not fit."""
@@ -369,6 +386,47 @@ class GainSearch:
         return quick, None, delta, d, children
 
 
+class Layout:
+    """The restaurant's geometry and action table, for every decision of a planner: decoded
+    actions, the table at each cell, GOTO trips (M6, M11) and the relaxed bound's return trips."""
+
+    def __init__(self, cfg) -> None:
+        self.cfg = cfg
+        self.decoded = tuple(decode_action(cfg, a) for a in range(cfg.n_actions))
+        self.cell_table = {cell: i for i, cell in enumerate(cfg.table_positions)}
+        self._trips: dict[tuple, tuple[int, float]] = {}
+        self._options: dict[tuple, tuple] = {}
+
+    def trip(self, robot, j: int) -> tuple[int, float]:
+        """GOTO(j)'s ticks and first-tick reward from ``robot``."""
+        key = (robot, j)
+        found = self._trips.get(key)
+        if found is None:
+            cell = self.cfg.table_positions[j]
+            found = self._trips[key] = (goto_duration(self.cfg, robot, cell), -manhattan(robot, cell) / 3.0)
+        return found
+
+    def options(self, robot, occupied: tuple[bool, ...]) -> tuple:
+        """Per table i: (duration, distance) of the cheapest trip to i per duration, from any cell
+        the robot can stand on during a decision (its cell, and the cells of the other tables
+        that are ``occupied``: seated, or may be seated by an arrival)."""
+        key = (robot, occupied)
+        found = self._options.get(key)
+        if found is None:
+            found = self._options[key] = tuple(self._options_to(i, robot, occupied) for i in range(len(occupied)))
+        return found
+
+    def _options_to(self, i: int, robot, occupied: tuple[bool, ...]) -> tuple:
+        cells = self.cfg.table_positions
+        origins = {robot} | {cells[j] for j, seated in enumerate(occupied) if j != i and seated}
+        origins.discard(cells[i])
+        best: dict[int, int] = {}
+        for o in origins:
+            d, dist = goto_duration(self.cfg, o, cells[i]), manhattan(o, cells[i])
+            best[d] = min(dist, best.get(d, dist))
+        return tuple(sorted(best.items()))
+
+
 class MTPPlanner(Planner):
     """Optimal over ``horizon`` ticks (the same value and tie-break as ``exhaustive``), fast.
 
@@ -393,6 +451,7 @@ class MTPPlanner(Planner):
                  time_budget: float | None = None, relax_cap: int = 6, seed: int | None = None) -> None:
         self.relax_cap = relax_cap
         super().__init__(config, horizon, discount, time_budget, seed)
+        self.layout = Layout(config)
 
     def plan(self, belief: BeliefState, horizon: int | None = None) -> PlanResult:
         h = self.horizon if horizon is None else horizon

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from restaurant_marl import BeliefModel, Kind, TableBelief, TableOutcome, Tick
-from restaurant_marl.belief import tick_of
+from restaurant_marl.belief import expected_reward, tick_of
 
 from .base import discounted
 
@@ -29,6 +29,9 @@ class TableSearch:
         self._outcomes: dict = {}
         self._noop: dict = {}
         self._relaxed: dict = {}
+        self._rewards: dict = {}
+        n_kinds = model.config.n_kinds
+        self._local = tuple((int(k), tick_of(k), k == Kind.ASK) for k in LOCAL_KINDS if k < n_kinds)
 
     def outcome(self, tb: TableBelief, tick: Tick, ticks: int, bonus: float = 0.0, ask: bool = False) -> TableOutcome:
         key = (tb, tick, ticks, bonus, ask)
@@ -43,12 +46,26 @@ class TableSearch:
     # -- W: the value of a table left alone ------------------------------------------------
     def noop_value(self, tb: TableBelief, ticks: int | float) -> float:
         """W(b, R): discounted expected reward of R ticks of NOOP (``math.inf`` for R: infinite,
-        needs discount < 1). Iterates to the fixed point of the NOOP chain, then sums in closed form."""
+        needs discount < 1). Up to 64 ticks by the recursion W(b, R) = r + g E[W(b', R - 1)], memoized;
+        longer, iterates to the fixed point of the NOOP chain and sums the rest in closed form."""
         key = (tb, ticks)
         found = self._noop.get(key)
         if found is not None:
             return found
         g = self.discount
+        if ticks <= 0:
+            return 0.0
+        if ticks <= 64:  # short: recurse, so a NOOP chain's values share their tails
+            out = self.outcome(tb, Tick.NOOP, 1)
+            reward = out.rewards[0]
+            if ticks == 1:
+                total = reward
+            elif len(out.branches) == 1 and out.branches[0][2] == tb:  # fixed point: reward repeats
+                total = reward * ((1 - g ** ticks) / (1 - g) if g < 1 else ticks)
+            else:
+                total = reward + g * sum(p * self.noop_value(b, ticks - 1) for p, _, b in out.branches)
+            self._noop[key] = total
+            return total
         frontier = {tb: 1.0}
         total, weight, k = 0.0, 1.0, 0
         while k < ticks and frontier:
@@ -87,12 +104,15 @@ class TableSearch:
         found = self._relaxed.get(key)
         if found is not None:
             return found
+        if ticks == 1:
+            found = self._relaxed[key] = self._last_tick(tb, here, options, wait)
+            return found
         best = self._continue(self.outcome(tb, Tick.NOOP, 1), here, ticks, options, max(0, wait - 1), 0)
         if here:
-            n_kinds = self.model.config.n_kinds
-            for kind in LOCAL_KINDS:
-                if kind < n_kinds and self.table_model.legal(tb.obs, int(kind), True):
-                    out = self.outcome(tb, tick_of(kind), 1, ask=kind == Kind.ASK)
+            legal = self.table_model.legal_kinds(tb.obs, True)
+            for kind, tick, ask in self._local:
+                if legal[kind]:
+                    out = self.outcome(tb, tick, 1, ask=ask)
                     best = list(map(max, best, self._continue(out, True, ticks, options, 0, 1)))
             best = list(map(max, best, self.relaxed_values(tb, False, ticks, options)))
         elif not tb.empty:
@@ -103,15 +123,43 @@ class TableSearch:
         found = self._relaxed[key] = tuple(best)
         return found
 
+    def _last_tick(self, tb: TableBelief, here: bool, options: tuple, wait: int) -> tuple[float, float]:
+        """``U`` over one tick, the DP's leaves: NOOP's reward without budget, the best single
+        action's with one tick; rewards only, no successor beliefs."""
+        noop = best = self._tick_reward(tb, Tick.NOOP)
+        if here:
+            legal = self.table_model.legal_kinds(tb.obs, True)
+            for kind, tick, _ in self._local:
+                if legal[kind]:
+                    best = max(best, self._tick_reward(tb, tick))
+            best = max(best, self.relaxed_values(tb, False, 1, options)[1])
+        elif not tb.empty:
+            for d, dist in options:
+                if wait <= d <= 1:
+                    best = max(best, self._tick_reward(tb, Tick.TRAVEL) - dist / 3.0)
+        return noop, best
+
+    def _tick_reward(self, tb: TableBelief, tick: Tick) -> float:
+        key = (tb, tick)
+        found = self._rewards.get(key)
+        if found is None:
+            found = self._rewards[key] = expected_reward(tb, self.table_model.transition(tb.obs, tick))
+        return found
+
     def _continue(self, out: TableOutcome, here: bool, ticks: int, options: tuple, wait: int,
                   cost: int) -> list[float]:
         """Per budget m = 0 .. ticks: the value of ``out`` (``cost`` budget ticks), then the best
         with what is left; -inf where m < cost."""
-        d = len(out.rewards)
-        now, left = self.discounted(out.rewards), ticks - d
-        later = [0.0] * (left + 1)
-        if left > 0:
-            for p, _, b in out.branches:
+        rewards, branches = out
+        d = len(rewards)
+        now, left = (rewards[0] if d == 1 else self.discounted(rewards)), ticks - d
+        if left <= 0:
+            later: tuple[float, ...] | list[float] = (0.0,)
+        elif len(branches) == 1:  # one successor (p = 1): no mixing
+            later = self.relaxed_values(branches[0][2], here, left, options, wait)
+        else:
+            later = [0.0] * (left + 1)
+            for p, _, b in branches:
                 later = [acc + p * v for acc, v in zip(later, self.relaxed_values(b, here, left, options, wait))]
         g = self.discount ** d
-        return [-math.inf if m < cost else now + g * later[min(m - cost, left)] for m in range(ticks + 1)]
+        return [-math.inf] * cost + [now + g * later[k if k < left else left] for k in range(ticks + 1 - cost)]
