@@ -20,7 +20,6 @@ from .base import PlannerTimeout, PlanResult, best_action, tie_tolerance
 from .baselines import FCFSPolicy
 from .mtp import GainSearch, MTPPlanner
 from .rollout import rollout_value
-from .search import TableSearch
 
 __all__ = ["AdaptiveMTPPlanner"]
 
@@ -59,7 +58,8 @@ class AdaptiveMTPPlanner(MTPPlanner):
     def plan(self, belief: BeliefState, horizon: int | None = None) -> PlanResult:
         target = self.target if horizon is None else horizon
         start, deadline = time.perf_counter(), self._deadline()
-        tables = TableSearch(self.model, self.discount)
+        tables = self.tables
+        tables.trim()
         result, nodes, depth = None, 0, 1
         rollouts = self._rollouts(belief, target, tables) if self.rollout and target > 1 else {}
         while depth <= min(self.max_depth, target):

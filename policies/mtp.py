@@ -47,7 +47,7 @@ class GainSearch:
                  leaf: str = "noop", deadline: float = math.inf, tables: TableSearch | None = None) -> None:
         self.cfg = cfg = planner.config
         self.g = planner.discount
-        self.tables = tables or TableSearch(planner.model, planner.discount)
+        self.tables = tables if tables is not None else TableSearch(planner.model, planner.discount)
         self.root, self.target, self.depth, self.leaf = root, target, depth, leaf
         self.deadline = deadline
         self.nodes = 0
@@ -452,11 +452,13 @@ class MTPPlanner(Planner):
         self.relax_cap = relax_cap
         super().__init__(config, horizon, discount, time_budget, seed)
         self.layout = Layout(config)
+        self.tables = TableSearch(self.model, self.discount)  # kept across decisions: exact keys
 
     def plan(self, belief: BeliefState, horizon: int | None = None) -> PlanResult:
         h = self.horizon if horizon is None else horizon
         start = time.perf_counter()
-        search = GainSearch(self, belief, target=h, depth=h, deadline=self._deadline())
+        self.tables.trim()
+        search = GainSearch(self, belief, target=h, depth=h, deadline=self._deadline(), tables=self.tables)
         try:
             gains, base = search.root_q()
         except PlannerTimeout:

@@ -1,7 +1,8 @@
 """Memoized single-table quantities the planners share: outcomes, NOOP values, relaxed values.
 
 Everything here is one table at a time (B2: tables are independent given the robot's actions),
-keyed on the table's exact belief, so a search over many tables pays for each table once.
+keyed on the table's exact belief, so a search over many tables pays for each table once, and
+a planner that keeps it pays again only for what changed since its last decision.
 """
 
 from __future__ import annotations
@@ -19,7 +20,12 @@ LOCAL_KINDS = (Kind.SERVE, Kind.FOOD_NOT_READY, Kind.BE_BACK, Kind.ASK)
 
 
 class TableSearch:
-    """Per-table memo tables for one discount; cheap to build, cleared per decision by the caller."""
+    """Per-table memo tables for one model and discount.
+
+    Every entry is a pure function of its key (an exact belief, a tick, a horizon, the robot's
+    options), so a planner keeps one across its decisions: the next decision's tables are
+    mostly this one's, a tick on. ``trim`` bounds the memory.
+    """
 
     def __init__(self, model: BeliefModel, discount: float) -> None:
         self.model = model
@@ -32,6 +38,15 @@ class TableSearch:
         self._rewards: dict = {}
         n_kinds = model.config.n_kinds
         self._local = tuple((int(k), tick_of(k), k == Kind.ASK) for k in LOCAL_KINDS if k < n_kinds)
+
+    def __len__(self) -> int:
+        return len(self._outcomes) + len(self._noop) + len(self._relaxed) + len(self._rewards)
+
+    def trim(self, limit: int = 100_000) -> None:
+        """Forget everything once more than ``limit`` entries are kept (values stay the same)."""
+        if len(self) > limit:
+            for memo in (self._outcomes, self._noop, self._relaxed, self._rewards):
+                memo.clear()
 
     def outcome(self, tb: TableBelief, tick: Tick, ticks: int, bonus: float = 0.0, ask: bool = False) -> TableOutcome:
         key = (tb, tick, ticks, bonus, ask)

@@ -260,3 +260,24 @@ def test_mtp_node_above_its_floor_is_exact_and_below_it_is_bounded(cfg):
                     assert exact <= floor and exact - 1e-9 <= value <= floor
                     cut_short += 1
     assert cut_short > 5  # floors above the gain did stop searches early
+
+
+@pytest.mark.parametrize("cfg", [RestaurantConfig(n_tables=4), RestaurantConfig(n_tables=3, enable_ask=True),
+                                 RestaurantConfig(n_tables=3, arrival_prob=0.2, time_max=6)],
+                         ids=["N4", "N3-ask", "N3-arrivals"])
+def test_mtp_memo_kept_across_decisions_never_changes_a_plan(cfg):
+    """One planner over many beliefs and horizons (its single-table memo kept, then trimmed) plans
+    exactly as a fresh planner per decision: same action, value and Q-values."""
+    kept = policies.make("mtp", cfg)
+    adaptive = policies.make("mtp-adaptive", cfg, horizon=6, time_budget=None, max_depth=3)
+    for k, belief in enumerate(mid_episode_beliefs(cfg, 8, seed=13)):
+        h = 2 + k % 3
+        if k == 5:
+            kept.tables.trim(limit=0)  # forgetting changes nothing either
+        fresh = policies.make("mtp", cfg).plan(belief, horizon=h)
+        again = kept.plan(belief, horizon=h)
+        assert (again.action, again.value, again.q_values) == (fresh.action, fresh.value, fresh.q_values)
+        fresh_a = policies.make("mtp-adaptive", cfg, horizon=6, time_budget=None, max_depth=3).plan(belief)
+        again_a = adaptive.plan(belief)
+        assert (again_a.action, again_a.lower, again_a.upper) == (fresh_a.action, fresh_a.lower, fresh_a.upper)
+    assert len(kept.tables) > 0
