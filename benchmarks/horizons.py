@@ -2,8 +2,9 @@
 
     python benchmarks/horizons.py [--cases 3:off:10,11,12 6:off:8,10 ...] [--episodes 3] [--cap 40]
 
-A case is N:ASK:horizons. Each episode starts from seed 0, 1, ...; decisions are planned cold
-(a fresh search each time), the policy is mtp itself, at most ``--cap`` decisions per episode.
+A case is N:ASK:horizons. Each episode starts from seed 0, 1, ...; the policy is mtp itself, one
+planner per row (what it keeps between decisions carries over, as on a robot), at most
+``--cap`` decisions per episode.
 """
 
 from __future__ import annotations
