@@ -440,8 +440,8 @@ class MTPPlanner(Planner):
     @classmethod
     def default_horizon_for(cls, config) -> int:
         """8 ticks up to N = 6: at N = 3 the best return of h = 4 .. 12, all within about 0.5 s;
-        6 up to N = 20 and 4 beyond, the largest within about 0.5 s; with ASK, whose readings
-        branch, 5 up to N = 6 and 4 beyond (docs/planners.md)."""
+        6 up to N = 20 (better than 8 at N = 12) and 4 beyond; with ASK, whose readings branch,
+        5 up to N = 6 and 4 beyond (docs/planners.md)."""
         n = config.n_tables
         if config.enable_ask:
             return 5 if n <= 6 else 4
