@@ -55,10 +55,9 @@ class GainSearch:
         self._memo: dict = {}
         self._chains: list[list[TableBelief | None]] = [[tb] for tb in root.tables]
         layout = planner.layout
-        arrivals = cfg.arrival_prob > 0
-        self._options = layout.options(root.robot, tuple(arrivals or not tb.empty for tb in root.tables))
-        self._relax_cap = planner.relax_cap
         self._may_branch = cfg.arrival_prob > 0  # only arrivals make a NOOP chain branch
+        self._options = layout.options(root.robot, tuple(self._may_branch or not tb.empty for tb in root.tables))
+        self._relax_cap = planner.relax_cap
         self._ask = cfg.enable_ask
         self._cell_table = layout.cell_table
         self._n_kinds = cfg.n_kinds
@@ -160,8 +159,8 @@ class GainSearch:
         """A looser bound than ``gain_bound`` at a fraction of its cost: the untouched tables away
         from the robot count as if the robot could set off from any cell at any time (``wait =
         0``, which only widens every first-arrival restriction), so their part is one summary
-        per tick shared by every node (``_anywhere``). ``_expand`` orders and prunes by it and
-        computes ``gain_bound`` only for the actions it cannot prune."""
+        per tick shared by every node (``_anywhere``). The second of ``_expand``'s three bounds:
+        ``gain_bound`` is computed only for the actions it cannot prune."""
         tau = self.remaining(t)
         if tau <= 0:
             return 0.0
@@ -245,11 +244,13 @@ class GainSearch:
         """The node's exact Q-gains for the actions that could be best or beat ``floor``, upper
         bounds for the others that were looked at, and the largest of those bounds.
 
-        Best bound first: every action enters with its ``quick_bound``; the best one left is
-        refined to ``gain_bound`` and put back, and an action is searched only when its refined
-        bound is the best left and beats the cut (the best exact value, or ``floor`` if higher),
-        its child with the floor it must beat to matter. With ``keep_bounds`` every action is
-        reported, the unsearched ones by their refined bound."""
+        Best bound first, bounds from cheap to tight: every action enters with its first bound
+        (``_first_bounds``, no outcome needed); the best one left gets its outcome and
+        ``quick_bound``, then ``gain_bound``, each time put back; it is searched only when its
+        refined bound is the best left and beats the cut (the best exact value, or ``floor`` if
+        higher), its successors with the floors they must beat to matter (``_successors``).
+        With ``keep_bounds`` every action is reported, the unsearched ones by their refined
+        bound."""
         self.nodes += 1
         if time.perf_counter() > self.deadline:
             raise PlannerTimeout
@@ -354,12 +355,10 @@ class GainSearch:
 
     def _move(self, t, robot, explicit, a):
         """(optimistic gain, the successors' refined bounds or None while only the quick bound is
-        known, delta, ticks, children) for action a, or None if it does not fit."""
+        known, delta, ticks, children) for an action a that fits in the remaining ticks."""
         cfg, tau = self.cfg, self.remaining(t)
         kind, j = self._decoded[a]
         d, bonus = self._trip(robot, j) if kind == Kind.GOTO else (1, 0.0)
-        if d > tau:
-            return None
         outcomes, delta = [], 0.0
         if j is not None:
             tb = self.belief(j, t, explicit)
