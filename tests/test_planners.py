@@ -216,8 +216,9 @@ def test_act_reads_flat_observations_too():
                                  RestaurantConfig(n_tables=5, goto_accrues_wait_penalty=True)],
                          ids=["N5", "N4-ask", "N3-arrivals", "N5-accrue"])
 def test_mtp_bounds_are_admissible(cfg):
-    """Both bounds MTP prunes with, the quick one and the refined one, are never below the exact
-    gain they bound, at the root and after every first action (docs/planners.md, steps 3-4)."""
+    """The bounds MTP prunes with are never below what they bound: each first action's first bound
+    its exact Q-gain; the quick and the refined bound the exact gain, at the root and after every
+    first action (docs/planners.md, steps 3-4)."""
     from policies.mtp import GainSearch
     planner = policies.make("mtp", cfg, horizon=4)
     checked = 0
@@ -225,10 +226,14 @@ def test_mtp_bounds_are_admissible(cfg):
         for h in (2, 3, 4):
             search = GainSearch(planner, belief, target=h, depth=h)
             nodes = [(0, belief.robot, {})]
+            first = search._first_bounds(0, belief.robot, {})
             for a in planner.model.legal_actions(belief):
-                move = search._move(0, belief.robot, {}, a)
-                if move is not None:
-                    nodes += [(move[3], robot, explicit) for _, robot, explicit in move[4]]
+                if first(a) is None:  # does not fit in h ticks
+                    continue
+                _, _, delta, d, children = search._move(0, belief.robot, {}, a)
+                nodes += [(d, robot, explicit) for _, robot, explicit in children]
+                q = delta + planner.discount ** d * sum(p * search.gain(d, r, ex) for p, r, ex in children)
+                assert first(a) >= q - 1e-9 * max(1.0, abs(q))  # the bound an action enters with
             for t, robot, explicit in nodes:
                 exact = search.gain(t, robot, explicit)
                 tolerance = 1e-9 * max(1.0, abs(exact))
