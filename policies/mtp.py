@@ -127,13 +127,22 @@ class GainSearch:
         ``tau`` tables: the ``tau`` largest ``f[tau]``. With arrivals, the sum of every ``f[tau]``.
         Past ``relax_cap`` ticks, the reward bound of ``_long_bound``.
         """
+        return self._bound(t, robot, explicit, self._split)
+
+    def _bound(self, t: int, robot, explicit: dict[int, TableBelief], split) -> float:
+        """What both knapsack bounds share: 0 with no ticks left, ``_long_bound`` past
+        ``relax_cap``, else ``split(t, robot, explicit, tau, items)`` with the touched tables' gain
+        vectors as items."""
         tau = self.remaining(t)
         if tau <= 0:
             return 0.0
         if tau > self._relax_cap:
             return self._long_bound(t, explicit, tau)
         tau = int(tau)
-        items = [self._gains(b, robot, tau, i) for i, b in explicit.items()]
+        return split(t, robot, explicit, tau, [self._gains(b, robot, tau, i) for i, b in explicit.items()])
+
+    def _split(self, t: int, robot, explicit: dict[int, TableBelief], tau: int, items: list) -> float:
+        """``gain_bound``'s split of the ticks, the untouched tables from the robot's cell."""
         entries, rest = self._implicit(t, robot)
         if self._may_branch:  # arrivals: every table may gain
             return sum(f[-1] for f in items) + sum(f[-1] for f, i in entries if i not in explicit)
@@ -161,13 +170,10 @@ class GainSearch:
         0``, which only widens every first-arrival restriction), so their part is one summary
         per tick shared by every node (``_anywhere``). The second of ``_expand``'s three bounds:
         ``gain_bound`` is computed only for the actions it cannot prune."""
-        tau = self.remaining(t)
-        if tau <= 0:
-            return 0.0
-        if tau > self._relax_cap:
-            return self._long_bound(t, explicit, tau)
-        tau = int(tau)
-        items = [self._gains(b, robot, tau, i) for i, b in explicit.items()]
+        return self._bound(t, robot, explicit, self._quick_split)
+
+    def _quick_split(self, t: int, robot, explicit: dict[int, TableBelief], tau: int, items: list) -> float:
+        """``quick_bound``'s split of the ticks, the untouched tables from anywhere."""
         i = self._cell_table.get(robot)
         if i is not None and i not in explicit and (b := self.chain(i, t)) is not None:
             items.append(self._gain_vector(i, b, True, 0, tau))  # the robot's own table: local actions too
