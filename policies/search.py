@@ -122,19 +122,20 @@ class TableSearch:
         if ticks == 1:
             found = self._relaxed[key] = self._last_tick(tb, here, options, wait)
             return found
-        best = self._continue(self.outcome(tb, Tick.NOOP, 1), here, ticks, options, max(0, wait - 1), 0)
+        best = [-math.inf] * (ticks + 1)
+        self._continue(best, self.outcome(tb, Tick.NOOP, 1), here, ticks, options, max(0, wait - 1), 0)
         if here:
             legal = self.table_model.legal_kinds(tb.obs, True)
             for kind, tick, ask in self._local:
                 if legal[kind]:
-                    out = self.outcome(tb, tick, 1, ask=ask)
-                    best = list(map(max, best, self._continue(out, True, ticks, options, 0, 1)))
-            best = list(map(max, best, self.relaxed_values(tb, False, ticks, options)))
+                    self._continue(best, self.outcome(tb, tick, 1, ask=ask), True, ticks, options, 0, 1)
+            for m, v in enumerate(self.relaxed_values(tb, False, ticks, options)):
+                if v > best[m]:
+                    best[m] = v
         elif not tb.empty:
             for d, dist in options:
                 if wait <= d <= ticks:
-                    out = self.outcome(tb, Tick.TRAVEL, d, -dist / 3.0)
-                    best = list(map(max, best, self._continue(out, True, ticks, options, 0, d)))
+                    self._continue(best, self.outcome(tb, Tick.TRAVEL, d, -dist / 3.0), True, ticks, options, 0, d)
         found = self._relaxed[key] = tuple(best)
         return found
 
@@ -161,20 +162,26 @@ class TableSearch:
             found = self._rewards[key] = expected_reward(tb, self.table_model.transition(tb.obs, tick))
         return found
 
-    def _continue(self, out: TableOutcome, here: bool, ticks: int, options: tuple, wait: int,
-                  cost: int) -> list[float]:
-        """Per budget m = 0 .. ticks: the value of ``out`` (``cost`` budget ticks), then the best
-        with what is left; -inf where m < cost."""
+    def _continue(self, best: list[float], out: TableOutcome, here: bool, ticks: int, options: tuple,
+                  wait: int, cost: int) -> None:
+        """Raise ``best[m]``, m = cost .. ticks, to the value of ``out`` (``cost`` budget ticks) and
+        then the best with what is left."""
         rewards, branches = out
         d = len(rewards)
         now, left = (rewards[0] if d == 1 else self.discounted(rewards)), ticks - d
         if left <= 0:
-            later: tuple[float, ...] | list[float] = (0.0,)
-        elif len(branches) == 1:  # one successor (p = 1): no mixing
+            for m in range(cost, ticks + 1):
+                if now > best[m]:
+                    best[m] = now
+            return
+        if len(branches) == 1:  # one successor (p = 1): no mixing
             later = self.relaxed_values(branches[0][2], here, left, options, wait)
         else:
             later = [0.0] * (left + 1)
             for p, _, b in branches:
                 later = [acc + p * v for acc, v in zip(later, self.relaxed_values(b, here, left, options, wait))]
         g = self.discount ** d
-        return [-math.inf] * cost + [now + g * later[k if k < left else left] for k in range(ticks + 1 - cost)]
+        for m in range(cost, ticks + 1):
+            v = now + g * later[m - cost if m - cost < left else left]
+            if v > best[m]:
+                best[m] = v
