@@ -170,11 +170,9 @@ class TableSearch:
         d = len(rewards)
         now, left = (rewards[0] if d == 1 else self.discounted(rewards)), ticks - d
         if left <= 0:
-            for m in range(cost, ticks + 1):
-                if now > best[m]:
-                    best[m] = now
-            return
-        if len(branches) == 1:  # one successor (p = 1): no mixing
+            later: tuple[float, ...] | list[float] = (0.0,)
+            left = 0
+        elif len(branches) == 1:  # one successor (p = 1): no mixing
             later = self.relaxed_values(branches[0][2], here, left, options, wait)
         else:
             later = [0.0] * (left + 1)
