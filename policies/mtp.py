@@ -349,14 +349,10 @@ class GainSearch:
     def _legal(self, t: int, robot, explicit: dict[int, TableBelief]) -> list[int]:
         """The legal actions (M5) without building the joint belief."""
         k, actions = self._n_kinds, [0]
-        here_table = self._cell_table.get(robot)
+        legal_kinds, here_table = self.tables.table_model.legal_kinds, self._cell_table.get(robot)
         for i in range(self.n):
-            b = self.belief(i, t, explicit)
-            if i == here_table:
-                legal = self.tables.table_model.legal_kinds(b.obs, True)
-                actions.extend(1 + i * k + kind for kind in range(k) if legal[kind])
-            elif not b.empty:
-                actions.append(1 + i * k)
+            legal = legal_kinds(self.belief(i, t, explicit).obs, i == here_table)
+            actions.extend(1 + i * k + kind for kind in range(k) if legal[kind])
         return actions
 
     def _move(self, t, robot, explicit, a):
