@@ -70,7 +70,8 @@ class AdaptiveMTPPlanner(MTPPlanner):
             if depth < target:
                 for a, value in rollouts.items():  # also for actions the search pruned
                     lower[a] = max(lower.get(a, -math.inf), value)
-                    upper[a] = max(upper[a], lower[a])  # float noise never inverts a bracket
+            for a in lower:
+                upper[a] = max(upper.get(a, -math.inf), lower[a])  # float noise never inverts a bracket
             nodes += n
             action = best_action(lower)
             others = [u for a, u in upper.items() if a != action]
@@ -99,6 +100,4 @@ class AdaptiveMTPPlanner(MTPPlanner):
         upper_gain = high.root_all()
         lower = {a: base + g for a, g in lower_gain.items()}
         upper = {a: base + g for a, g in upper_gain.items()}
-        for a in lower:
-            upper[a] = max(upper.get(a, -math.inf), lower[a])  # a tie of float noise never inverts them
         return lower, upper, low.nodes + high.nodes
