@@ -26,7 +26,6 @@ from restaurant_marl import RestaurantConfig, __version__
 from . import evaluate as ev
 
 DEFAULT_POLICIES = "fcfs,greedy,mtp"
-PLANNERS = ("exhaustive", "mtp", "mtp-adaptive")
 
 
 class UsageError(Exception):
