@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 import policies
-from restaurant_marl import Coordinator, Kind, RestaurantConfig, decode_action
+from restaurant_marl import Coordinator, Kind, RestaurantConfig, action_name, decode_action
 from restaurant_marl.robot import goto_reward
 from restaurant_marl.spaces import robot_observation
 from restaurant_marl.table import REQUEST
@@ -106,7 +106,6 @@ def _waiting_penalty(cfg: RestaurantConfig, robot, result) -> float:
 
 
 def _trace_row(coord: Coordinator, tick0: int, action: int, result) -> dict[str, Any]:
-    from restaurant_marl import action_name
     row = {"tick": tick0, "action": action, "action_name": action_name(coord.config, action),
            "ticks": result.ticks, "reward": result.reward, "reading": result.reading,
            "tick_rewards": " ".join(f"{r:.6g}" for r in result.tick_rewards)}

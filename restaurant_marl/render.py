@@ -12,6 +12,7 @@ from typing import Iterable
 import numpy as np
 
 from .coordinator import Coordinator
+from .table import COOK, FOOD, REQUEST, WATER
 
 __all__ = ["RENDER_MODES", "Renderer", "RenderMixin", "check_render_mode", "ansi_frame", "rgb_frame", "save_gif"]
 
@@ -32,6 +33,10 @@ _GLYPHS = {
 }
 
 
+def _table_char(i: int) -> str:
+    return _TABLE_CHARS[i % len(_TABLE_CHARS)]
+
+
 def expected_sat(coord: Coordinator, i: int) -> float:
     return float(np.dot(np.arange(coord.config.sat_max + 1), coord.belief(i)))
 
@@ -45,7 +50,7 @@ def ansi_frame(coord: Coordinator) -> str:
     x0, y0 = cfg.robot_start
     rows[y0][x0] = "K"
     for i, (x, y) in enumerate(cfg.table_positions):
-        rows[y][x] = _TABLE_CHARS[i % len(_TABLE_CHARS)]
+        rows[y][x] = _table_char(i)
     rx, ry = coord.robot_position
     rows[ry][rx] = "@"
     lines = [f"tick {coord.tick}   robot @ {coord.robot_position}   (K door, 0-9/A-Z tables)"]
@@ -53,7 +58,7 @@ def ansi_frame(coord: Coordinator) -> str:
     for i, obs in enumerate(coord.observations()):
         food, water, cook, request, hand, ts, tr, tq = obs
         bar = "".join(" .:-=+*#%@"[min(9, int(p * 9.999))] for p in coord.belief(i))
-        lines.append(f"T{_TABLE_CHARS[i % 36]} {cfg.table_positions[i]!s:<8} {REQUEST_NAMES[request]:<15}"
+        lines.append(f"T{_table_char(i)} {cfg.table_positions[i]!s:<8} {REQUEST_NAMES[request]:<15}"
                      f" food {food} water {water} cook {cook} tq {tq:>2}  E[sat] {expected_sat(coord, i):.2f}"
                      f" P(sat)=[{bar}]")
     return "\n".join(lines)
@@ -97,10 +102,10 @@ def rgb_frame(coord: Coordinator, size: int = 560) -> np.ndarray:
         top, left = header + y * cell + pad, x * cell + pad
         inner = cell - 2 * pad
         block = canvas[top:top + inner, left:left + inner]
-        block[:] = (160, 160, 160) if obs[3] == 0 else _sat_colour(expected_sat(coord, i) / cfg.sat_max)
+        block[:] = (160, 160, 160) if obs[REQUEST] == 0 else _sat_colour(expected_sat(coord, i) / cfg.sat_max)
         scale = max(1, inner // 11)
-        _text(canvas, str(obs[3]), left + inner // 2 - scale, top + pad, scale, (20, 20, 20))
-        for k, (value, top_value) in enumerate(((obs[0], 3), (obs[1], 3), (obs[2], 2))):  # food water cook
+        _text(canvas, str(obs[REQUEST]), left + inner // 2 - scale, top + pad, scale, (20, 20, 20))
+        for k, (value, top_value) in enumerate(((obs[FOOD], 3), (obs[WATER], 3), (obs[COOK], 2))):
             bar_top = top + inner - (3 - k) * max(2, inner // 8)
             length = int(inner * value / top_value)
             canvas[bar_top:bar_top + max(1, inner // 10), left:left + length] = ((120, 70, 20), (40, 90, 200),

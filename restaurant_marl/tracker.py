@@ -47,5 +47,3 @@ class BeliefTracker:
         robot, tables, readings = parse_robot_observation(self.config, vector)
         reading = next((z for z in readings if z >= 0), -1)
         return self.update(action, robot, tables, reading)
-
-
