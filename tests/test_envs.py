@@ -35,8 +35,10 @@ def test_pettingzoo_api_and_parallel_api(name):
 def test_pettingzoo_seed_tests(name):
     kw = CONFIGS[name]
     seed_test(lambda render_mode=None: restaurant_marl.env(render_mode=render_mode, **kw), num_cycles=300)
-    parallel_seed_test(lambda render_mode=None: restaurant_marl.parallel_env(render_mode=render_mode, **kw),
-                       num_cycles=300)
+    # parallel_seed_test samples actions without the mask (PettingZoo 1.28 runs it past the first
+    # step), so, like check_env below, it runs with M15's "penalize"
+    parallel_seed_test(lambda render_mode=None: restaurant_marl.parallel_env(
+        render_mode=render_mode, illegal_action="penalize", **kw), num_cycles=300)
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
