@@ -283,9 +283,12 @@ class GainSearch:
                 heapq.heappush(heap, (-bound, a, (bound, child_bounds, delta, d, children)))
                 continue
             value, known = self._successors(t + d, children, child_bounds, (cut - delta) / self.g ** d)
-            (exact if known else bounds)[a] = delta + self.g ** d * value
+            q = delta + self.g ** d * value
             if known:
-                best = max(best, exact[a])
+                exact[a] = q
+                best = max(best, q)
+            else:  # q <= cut but for the rounding of the floor, which must not unsettle this node
+                bounds[a] = q if root else min(q, cut)
         upper = max([-heap[0][0]] if heap else [], default=-math.inf)
         if keep_bounds:
             for neg, a, move in heap:

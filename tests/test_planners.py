@@ -1,5 +1,7 @@
 """Planners: exactness against the literal M7 recursion, MTP against exhaustive, baselines' rules."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -67,6 +69,21 @@ def test_M7_discount_one_and_arrivals_exact():
             mtp = policies.make("mtp", cfg, horizon=3, discount=gamma).plan(belief)
             ex = policies.make("exhaustive", cfg, horizon=3, discount=gamma).plan(belief)
             assert close(mtp.value, truth) and close(ex.value, truth) and mtp.action == ex.action
+
+
+def test_M7_discount_one_ties_keep_mtp_exact():
+    """With discount 1 equal-valued plans tie to the last bit, and a floor ``cut - delta`` can
+    round a few ulps below the value it stands for: a node asked for its exact gain must still
+    return it. Found by ``benchmarks/exactness_stress.py --seed 33``, where mtp fell back to NOOP
+    (-60.44) instead of SERVE at the robot's table (-27.52)."""
+    cfg = RestaurantConfig(n_tables=5, goto_accrues_wait_penalty=True)
+    belief = mid_episode_beliefs(cfg, 1, seed=647278)[0]
+    model = policies.make("random", cfg).model
+    truth = brute_force.value(model, belief, 5, 1.0)
+    mtp = policies.make("mtp", cfg, horizon=5, discount=1.0).plan(belief)
+    ex = policies.make("exhaustive", cfg, horizon=5, discount=1.0).plan(belief)
+    assert close(mtp.value, truth) and close(ex.value, truth), (mtp.value, ex.value, truth)
+    assert mtp.action == ex.action == encode_action(cfg, Kind.SERVE, 1)
 
 
 def test_mtp_expands_fewer_nodes_than_exhaustive_at_n6():
@@ -255,7 +272,7 @@ def test_mtp_node_above_its_floor_is_exact_and_below_it_is_bounded(cfg):
         exact_search = GainSearch(planner, belief, target=4, depth=4)
         exact = exact_search.gain(0, belief.robot, {})
         shared = GainSearch(planner, belief, target=4, depth=4)  # one memo across the floors
-        for offset in (5.0, 1.0, 1e-6, -1e-6, -1.0, 0.5, -5.0):
+        for offset in (5.0, 1.0, 1e-6, -1e-6, -1.0, 0.5, -5.0, -math.inf):
             floor = exact + offset
             for search in (shared, GainSearch(planner, belief, target=4, depth=4)):
                 value, known = search._gain_above(0, belief.robot, {}, floor)
