@@ -73,8 +73,9 @@ def test_M7_discount_one_and_arrivals_exact():
 
 def test_M7_discount_one_ties_keep_mtp_exact():
     """With discount 1 equal-valued plans tie to the last bit, and ``delta + (cut - delta)`` can
-    round a few ulps above ``cut``: a node asked for its exact gain must still return it. Found by ``benchmarks/exactness_stress.py --seed 33``, where mtp fell back to NOOP
-    (-60.44) instead of SERVE at the robot's table (-27.52)."""
+    round a few ulps above ``cut``: a node asked for its exact gain must still return it. Found
+    by ``benchmarks/exactness_stress.py --seed 33``, where mtp fell back to NOOP (-60.44)
+    instead of SERVE at the robot's table (-27.52)."""
     cfg = RestaurantConfig(n_tables=5, goto_accrues_wait_penalty=True)
     belief = mid_episode_beliefs(cfg, 1, seed=647278)[0]
     model = policies.make("random", cfg).model
