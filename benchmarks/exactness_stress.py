@@ -1,10 +1,12 @@
 """A stress check, not a speed figure: mtp against exhaustive on random configs and beliefs.
 
-    python benchmarks/exactness_stress.py [--seconds 240] [--seed 123]
+    python benchmarks/exactness_stress.py [--seconds 240] [--seed 123] [--discount 1]
 
 Draws N in 2..7, h in 2..5, ASK, goto_accrues_wait_penalty, arrivals, time_max and the discount
 at random, plans two mid-episode beliefs per draw with both planners, and prints every case
-where the values differ by more than 1e-9 (relative) or the actions differ.
+where the values differ by more than 1e-9 (relative) or the actions differ. ``--discount`` fixes
+the discount instead (the draws stay the same, so a seed's configs and beliefs do too): at 1,
+equal-valued plans tie to the last bit, where a rounding slip changes the action.
 """
 
 from __future__ import annotations
@@ -38,13 +40,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=240.0)
     parser.add_argument("--seed", type=int, default=123)
+    parser.add_argument("--discount", type=float, default=None,
+                        help="use this discount in (0, 1] for every draw instead of drawing it")
     args = parser.parse_args()
+    if args.discount is not None and not 0.0 < args.discount <= 1.0:
+        parser.error(f"--discount must be in (0, 1], got {args.discount}")
     print(f"machine: {describe()}")
     rng = np.random.default_rng(args.seed)
     checked = mismatches = 0
     start = time.perf_counter()
     while time.perf_counter() - start < args.seconds:
         cfg, h, gamma = random_config(rng)
+        gamma = gamma if args.discount is None else args.discount
         for belief in mid_episode_beliefs(cfg, 2, seed=int(rng.integers(10**6))):
             ex = policies.make("exhaustive", cfg, horizon=h, discount=gamma, time_budget=20).plan(belief)
             if ex.timed_out:
