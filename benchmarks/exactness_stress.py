@@ -43,8 +43,11 @@ def main() -> None:
     parser.add_argument("--discount", type=float, default=None,
                         help="use this discount in (0, 1] for every draw instead of drawing it")
     args = parser.parse_args()
-    if args.discount is not None and not 0.0 < args.discount <= 1.0:
-        parser.error(f"--discount must be in (0, 1], got {args.discount}")
+    if args.discount is not None:
+        try:  # the planners' own check of the discount (policies/base.py), before any draw
+            policies.make("exhaustive", RestaurantConfig(), discount=args.discount)
+        except ValueError as err:
+            parser.error(f"--discount: {err}")
     print(f"machine: {describe()}")
     rng = np.random.default_rng(args.seed)
     checked = mismatches = 0
