@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from restaurant_marl import BeliefModel, BeliefState, RestaurantConfig
-from restaurant_marl.spaces import robot_obs_length
+from restaurant_marl.observation import robot_obs_length
 from restaurant_marl.tracker import BeliefTracker
 
 __all__ = ["Policy", "Planner", "PlanResult", "best_action", "tie_tolerance", "discounted"]

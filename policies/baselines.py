@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from restaurant_marl import NOOP, BeliefState, Kind, encode_action
+from restaurant_marl import NOOP, BeliefState, Kind, Request, encode_action
 from restaurant_marl.table import REQUEST, TQ, is_waiting
 
 from .base import Policy, best_action, discounted
@@ -35,7 +35,7 @@ class FCFSPolicy(Policy):
     def act_belief(self, belief: BeliefState) -> int:
         cfg = self.config
         pending = [(tb.obs[TQ], -i) for i, tb in enumerate(belief.tables)
-                   if is_waiting(tb.obs) or tb.obs[REQUEST] == 8]
+                   if is_waiting(tb.obs) or tb.obs[REQUEST] == Request.NEEDS_CLEANING]
         if not pending:
             return NOOP
         table = -max(pending)[1]

@@ -17,8 +17,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 import policies
-from restaurant_marl import Coordinator, Kind, RestaurantConfig, action_name, decode_action
-from restaurant_marl.robot import goto_reward
+from restaurant_marl import Coordinator, RestaurantConfig, Request, action_name
 from restaurant_marl.spaces import robot_observation
 from restaurant_marl.table import REQUEST
 
@@ -78,31 +77,20 @@ def run_episode(task: Task) -> EpisodeResult:
         start = time.perf_counter()
         action = policy.act(obs, {})
         seconds.append(time.perf_counter() - start)
-        robot, tick0 = coord.robot_position, coord.tick
+        tick0 = coord.tick
         before = [table[REQUEST] for table in coord.observations()]
         result = coord.step(action)
         disc += sum(g ** (tick0 + k) * r for k, r in enumerate(result.tick_rewards))
         total += result.reward
-        penalty += _waiting_penalty(cfg, robot, result)
+        penalty += result.waiting_penalty
         after = coord.observations()
         for i, request in enumerate(before):
-            if request == 7 and after[i][REQUEST] == 8:  # the party leaves (M9)
+            if request == Request.CASH_COLLECTED and after[i][REQUEST] == Request.NEEDS_CLEANING:  # M9: it leaves
                 leave.append(coord.table_state(i)["sat"])
         if task.trace:
             trace.append(_trace_row(coord, tick0, action, result))
     return EpisodeResult(task.policy, task.seed, disc, total, coord.tick, len(seconds), coord.terminated,
                          leave, penalty, seconds, trace)
-
-
-def _waiting_penalty(cfg: RestaurantConfig, robot, result) -> float:
-    """The decision's waiting penalties (M11): negative table rewards, travel costs excluded."""
-    kind, target = decode_action(cfg, result.action)
-    total = 0.0
-    for i, r in enumerate(result.table_rewards):
-        if kind == Kind.GOTO and i == target:
-            r -= goto_reward(robot, cfg.table_positions[i])
-        total += min(0.0, r)
-    return total
 
 
 def _trace_row(coord: Coordinator, tick0: int, action: int, result) -> dict[str, Any]:

@@ -23,7 +23,7 @@ import math
 import time
 
 from restaurant_marl import BeliefState, Kind, TableBelief, Tick, decode_action
-from restaurant_marl.belief import tick_of
+from restaurant_marl.codes import tick_of
 from restaurant_marl.robot import goto_duration, manhattan
 
 from .base import Planner, PlannerTimeout, PlanResult, best_action, tie_tolerance

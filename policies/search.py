@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 
 from restaurant_marl import BeliefModel, Kind, TableBelief, TableOutcome, Tick
-from restaurant_marl.belief import expected_reward, tick_of
+from restaurant_marl.belief import expected_reward
+from restaurant_marl.codes import tick_of
 
 from .base import discounted
 

@@ -7,12 +7,12 @@ Index 0 is NOOP; table ``i``'s action of kind ``k`` is ``1 + i * K + k`` with
 
 from __future__ import annotations
 
-from enum import IntEnum
-
 import numpy as np
 
+from .codes import Kind, Request
 from .config import RestaurantConfig
-from .table import TableModel
+from .table import REQUEST, TableModel
+from .validate import is_int
 
 __all__ = [
     "Kind", "NOOP", "IllegalActionError", "encode_action", "decode_action", "action_name",
@@ -20,16 +20,6 @@ __all__ = [
 ]
 
 NOOP = 0
-
-
-class Kind(IntEnum):
-    """Per-table action kinds, in index order (M4)."""
-
-    GOTO = 0
-    SERVE = 1
-    FOOD_NOT_READY = 2
-    BE_BACK = 3
-    ASK = 4
 
 
 class IllegalActionError(ValueError):
@@ -43,15 +33,16 @@ def encode_action(config: RestaurantConfig, kind: Kind | int | None, table: int 
     kind = Kind(kind)
     if kind >= config.n_kinds:
         raise ValueError(f"action kind {kind.name} needs enable_ask=True")
-    if table is None or not 0 <= table < config.n_tables:
+    if not is_int(table) or not 0 <= table < config.n_tables:
         raise ValueError(f"table={table!r} is invalid: allowed an int in [0, {config.n_tables - 1}]")
     return 1 + table * config.n_kinds + int(kind)
 
 
 def decode_action(config: RestaurantConfig, action: int) -> tuple[Kind | None, int | None]:
     """``(kind, table)`` of an action index; ``(None, None)`` for NOOP (M4)."""
-    if not 0 <= action < config.n_actions:
+    if not is_int(action) or not 0 <= action < config.n_actions:
         raise IllegalActionError(f"action={action!r} is out of range: allowed 0 .. {config.n_actions - 1}")
+    action = int(action)
     if action == NOOP:
         return None, None
     table, kind = divmod(action - 1, config.n_kinds)
@@ -80,7 +71,7 @@ def action_mask(config: RestaurantConfig, robot, observations, model: TableModel
 def illegal_reason(config: RestaurantConfig, robot, observations, action,
                    model: TableModel | None = None) -> str | None:
     """Why ``action`` is illegal here (M5, M15), or ``None`` when it is legal."""
-    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+    if not is_int(action):
         return f"action {action!r} is not an int"
     action = int(action)
     if not 0 <= action < config.n_actions:
@@ -98,11 +89,11 @@ def illegal_reason(config: RestaurantConfig, robot, observations, action,
         return "the robot is already at that table" if here else "the table is empty"
     if not here:
         return f"the robot is at {tuple(robot)}, not at table {table}'s cell {config.table_positions[table]}"
-    request = obs[3]
     if kind == Kind.SERVE:
-        return f"request {request} cannot be served now (M9: want-food needs cook 2, want-bill needs food 3 and water 3)"
+        return (f"request {Request(obs[REQUEST]).name} cannot be served now "
+                "(M9: WANT_FOOD needs cook 2, WANT_BILL needs food 3 and water 3)")
     if kind == Kind.FOOD_NOT_READY:
-        return "FOOD_NOT_READY needs request 3 (want-food) and cook < 2"
+        return "FOOD_NOT_READY needs request WANT_FOOD and cook < 2"
     return f"{kind.name} needs a raised hand (hand = 1)"
 
 

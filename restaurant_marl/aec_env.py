@@ -12,7 +12,7 @@
 | Observation shape  | robot: Dict(observation (2 + 8N [+ N],), action_mask (n_actions,)[, belief (N, sat_max + 1)]); tables: Dict(observation (9,), action_mask (1,)) |
 
 One robot waiter serves N tables. The robot is the acting agent; every table is an
-environment agent that lives by its own hidden Markov chain (`shared/spec/restaurant-model.md`).
+environment agent that lives by its own hidden Markov chain (`docs/spec.md`).
 Turns go robot, table_0, ..., table_{N-1}, robot, ...: the robot's step runs the whole
 decision (1 to 3 ticks of every table); each table's turn then lets it observe what it lived
 through. Tables cannot choose: their only action is 0.

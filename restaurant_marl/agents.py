@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from gymnasium.spaces import Discrete, Space
 
 from .actions import IllegalActionError
+from .codes import Request
 from .config import RestaurantConfig
 from .coordinator import Coordinator, StepResult
 from .spaces import robot_observation_space, table_observation_space
 from .table import REQUEST
+from .validate import is_int
 
 __all__ = ["ROBOT", "table_agent", "agent_names", "agent_spaces", "table_finished", "robot_info",
            "check_table_action"]
@@ -38,7 +39,7 @@ def agent_spaces(config: RestaurantConfig, include_belief: bool) -> tuple[dict[s
 
 def table_finished(coord: Coordinator, i: int) -> bool:
     """A table agent's task is complete: cleaned, and no new party can come (M14, E1)."""
-    return coord.config.arrival_prob == 0.0 and coord.observations()[i][REQUEST] == 0
+    return coord.config.arrival_prob == 0.0 and coord.observations()[i][REQUEST] == Request.EMPTY
 
 
 def robot_info(coord: Coordinator, result: StepResult | None) -> dict[str, Any]:
@@ -51,7 +52,7 @@ def robot_info(coord: Coordinator, result: StepResult | None) -> dict[str, Any]:
 
 def check_table_action(config: RestaurantConfig, agent: str, action) -> bool:
     """Tables cannot choose: 0 is their only action (M15 applies). True when penalized."""
-    if isinstance(action, (int, np.integer)) and not isinstance(action, bool) and action == 0:
+    if is_int(action) and action == 0:
         return False
     if config.illegal_action == "raise":
         raise IllegalActionError(f"illegal action {action!r} for {agent}: a table agent's only action is 0")

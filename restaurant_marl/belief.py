@@ -12,17 +12,19 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from .actions import Kind, action_mask, decode_action
+from .actions import action_mask, decode_action
+from .codes import Kind, Request, Tick, tick_of
 from .config import RestaurantConfig
 from .robot import goto_duration, goto_reward
-from .table import EMPTY, NEW_PARTY, REQUEST, TableModel, Tick, Transition
+from .table import NEW_PARTY, REQUEST, TableModel, Transition
+from .validate import is_int, is_real
 
 __all__ = ["TableBelief", "BeliefState", "TableOutcome", "BeliefStep", "BeliefModel",
-           "propagate", "expected_reward", "reading_distribution", "posterior", "tick_of"]
+           "propagate", "expected_reward", "reading_distribution", "posterior"]
 
 Cell = tuple[int, int]
 
@@ -35,7 +37,7 @@ class TableBelief(NamedTuple):
 
     @property
     def empty(self) -> bool:
-        return self.obs[REQUEST] == 0
+        return self.obs[REQUEST] == Request.EMPTY
 
 
 @dataclass(frozen=True)
@@ -68,29 +70,25 @@ def expected_reward(tb: TableBelief, tr: Transition) -> float:
 
 
 def reading_distribution(model: TableModel, sat: tuple[float, ...]) -> list[tuple[int, float]]:
-    """``(z, P(z))`` for every ASK reading with positive probability (M13)."""
-    out = []
-    for z, likelihood in enumerate(model.ask_likelihood):
-        p = sum(l * m for l, m in zip(likelihood, sat))
-        if p > 0.0:
-            out.append((z, p))
-    return out
+    """``(z, P(z))`` for every ASK reading with positive probability (M13); a reading z comes
+    only from sat in {z - 1, z, z + 1}, so this is linear in ``sat_max``."""
+    totals = [0.0] * len(sat)
+    for s, mass in enumerate(sat):
+        if mass:
+            for z, p in model.readings(s):
+                totals[z] += p * mass
+    return [(z, p) for z, p in enumerate(totals) if p > 0.0]
 
 
 def posterior(model: TableModel, sat: tuple[float, ...], z: int) -> tuple[float, ...]:
     """Bayes' correction of the sat distribution by reading ``z`` (M13, B1)."""
-    joint = [l * m for l, m in zip(model.ask_likelihood[z], sat)]
+    joint = [0.0] * len(sat)
+    for s in range(max(0, z - 1), min(len(sat), z + 2)):
+        joint[s] = model.reading_likelihood(z, s) * sat[s]
     total = sum(joint)
     if total <= 0.0:
         raise ValueError(f"reading z={z} has probability 0 under the belief {sat}")
     return tuple(j / total for j in joint)
-
-
-def tick_of(kind: Kind | None) -> Tick:
-    """The table-level tick of a robot action kind on its target table (GOTO: TRAVEL)."""
-    if kind is None:
-        return Tick.NOOP
-    return Tick.TRAVEL if kind == Kind.GOTO else Tick(int(kind))
 
 
 class TableOutcome(NamedTuple):
@@ -127,6 +125,45 @@ class BeliefModel:
 
     def new_party(self) -> TableBelief:
         return self._new_party
+
+    def check_belief(self, belief: Any) -> BeliefState:
+        """``belief`` if it is a joint belief of this config (B2); else a ``ValueError`` naming
+        what is wrong. Planners call it on what they are given."""
+        cfg = self.config
+        if not isinstance(belief, BeliefState):
+            raise ValueError(f"belief={belief!r} is invalid: allowed a BeliefState "
+                             "(Coordinator.belief_state(), BeliefModel.initial_belief())")
+        robot = belief.robot
+        if not (isinstance(robot, tuple) and len(robot) == 2 and all(is_int(v) for v in robot)
+                and 0 <= robot[0] < cfg.grid[0] and 0 <= robot[1] < cfg.grid[1]):
+            raise ValueError(f"belief.robot={robot!r} is invalid: allowed a cell (x, y) of the grid {cfg.grid}")
+        if not isinstance(belief.tables, tuple) or len(belief.tables) != cfg.n_tables:
+            count = len(belief.tables) if isinstance(belief.tables, tuple) else belief.tables
+            raise ValueError(f"belief.tables has {count!r} entries but the config has n_tables = "
+                             f"{cfg.n_tables}: plan with a belief of this config")
+        for i, tb in enumerate(belief.tables):
+            problem = self._table_problem(tb)
+            if problem:
+                raise ValueError(f"belief.tables[{i}] is invalid: {problem}")
+        return belief
+
+    def _table_problem(self, tb: Any) -> str:
+        cfg = self.config
+        if not isinstance(tb, TableBelief):
+            return f"{tb!r} is not a TableBelief"
+        highs = (3, 3, 2, len(Request) - 1, 1, cfg.time_max, cfg.time_max, cfg.time_max)
+        obs = tb.obs
+        if not (isinstance(obs, tuple) and len(obs) == len(highs)
+                and all(is_int(v) and 0 <= v <= hi for v, hi in zip(obs, highs))):
+            return f"obs={obs!r} is not 8 ints within (food, water, cook, request, hand, ts, tr, tq) <= {highs}"
+        sat = tb.sat
+        if not (isinstance(sat, tuple) and len(sat) == cfg.sat_max + 1):
+            return f"sat has {len(sat) if isinstance(sat, tuple) else sat!r} entries, not sat_max + 1 = {cfg.sat_max + 1}"
+        if not all(is_real(p) and p >= 0.0 for p in sat):
+            return f"sat={sat!r} holds a value that is not a finite probability"
+        if abs(sum(sat) - 1.0) > 1e-9:
+            return f"sat sums to {sum(sat)!r}, not 1"
+        return ""
 
     def action_mask(self, belief: BeliefState) -> np.ndarray:
         return action_mask(self.config, belief.robot, [tb.obs for tb in belief.tables], self.table_model)
@@ -167,12 +204,13 @@ class BeliefModel:
         return TableOutcome(tuple(rewards), tuple(branches))
 
     def _arrivals(self, p: float, b: TableBelief) -> list[tuple[float, TableBelief]]:
-        pa = self.config.arrival_prob
-        if pa == 0.0 or b.obs != EMPTY:
+        """The belief's branches at the end of a tick: a new party sits down or not (M14)."""
+        seat = self.table_model.arrival_probability(b.obs)
+        if seat == 0.0:
             return [(p, b)]
-        if pa == 1.0:
+        if seat == 1.0:
             return [(p, self._new_party)]
-        return [(p * (1.0 - pa), b), (p * pa, self._new_party)]
+        return [(p * (1.0 - seat), b), (p * seat, self._new_party)]
 
     def noop_outcome(self, tb: TableBelief, ticks: int) -> TableOutcome:
         return self.table_outcome(tb, Tick.NOOP, ticks)

@@ -1,9 +1,10 @@
 """`RestaurantConfig`: every parameter of the model, validated once, immutable.
 
-The defaults are the spec's parameter table (``shared/spec/restaurant-model.md``).
-Derived defaults (``time_max``, ``table_positions``, ``max_ticks``,
-``initial_satisfaction``) are resolved at construction, so a config always reads
-as the exact numbers the simulator uses.
+The defaults are the spec's parameter table (``docs/spec.md``). Derived defaults
+(``time_max``, ``table_positions``, ``max_ticks``, ``initial_satisfaction``) are resolved at
+construction, so a config always reads as the exact numbers the simulator uses. Validation
+also guarantees what a run relies on later: every counter fits the int32 spaces, every reward
+and every return is a finite float, and nothing is sized by more than the episode uses.
 """
 
 from __future__ import annotations
@@ -13,9 +14,19 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["RestaurantConfig", "spread_layout", "make_config"]
+import numpy as np
+
+from .rewards import log_largest_penalty, max_serve_reward
+from .validate import check_flag, check_int, check_real, fail, is_int, is_real
+
+__all__ = ["RestaurantConfig", "spread_layout", "make_config", "INT32_MAX", "MAX_TABLES", "MAX_SAT"]
 
 Cell = tuple[int, int]
+
+INT32_MAX = 2**31 - 1  # counters and cells are int32 in the observation spaces
+MAX_TABLES = 10_000  # every table is simulated and tracked: a practical ceiling, not a rule
+MAX_SAT = 1_000  # beliefs hold sat_max + 1 probabilities per table
+_LOG_FLOAT_LIMIT = math.log(1e300)  # a whole episode's return must stay below this
 
 _DEFAULT_3_TABLES: tuple[Cell, ...] = ((2, 3), (8, 2), (5, 9))
 ILLEGAL_ACTION_MODES = ("raise", "penalize")
@@ -26,44 +37,38 @@ LEVEL_DROP_MODES = ("once", "each")
 def spread_layout(n_tables: int, grid: Cell, robot_start: Cell) -> tuple[Cell, ...]:
     """A deterministic layout of ``n_tables`` distinct cells spread over ``grid``.
 
-    Cells are taken row by row, skipping ``robot_start``, at evenly spaced
-    centred ranks, so any N up to ``width * height - 1`` fits.
+    Cells are ranked row by row, skipping ``robot_start``, and taken at evenly spaced centred
+    ranks, so any N up to ``width * height - 1`` fits; O(N), whatever the grid's size.
     """
     width, height = grid
-    free = [(x, y) for y in range(height) for x in range(width) if (x, y) != tuple(robot_start)]
-    m = len(free)
-    return tuple(free[((2 * k + 1) * m) // (2 * n_tables)] for k in range(n_tables))
+    free = width * height - 1
+    skipped = robot_start[1] * width + robot_start[0]
+    cells = []
+    for k in range(n_tables):
+        rank = ((2 * k + 1) * free) // (2 * n_tables)
+        index = rank if rank < skipped else rank + 1
+        cells.append((index % width, index // width))
+    return tuple(cells)
 
 
 def _fail(name: str, value: Any, allowed: str) -> None:
-    raise ValueError(f"RestaurantConfig.{name}={value!r} is invalid: allowed {allowed}")
+    fail("RestaurantConfig", name, value, allowed)
 
 
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_real(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+def _is_pair(value: Any) -> bool:
+    return isinstance(value, (tuple, list, np.ndarray)) and len(value) == 2
 
 
 def _cell(name: str, value: Any, grid: Cell) -> Cell:
-    ok = (
-        isinstance(value, (tuple, list))
-        and len(value) == 2
-        and all(_is_int(v) for v in value)
-        and 0 <= value[0] < grid[0]
-        and 0 <= value[1] < grid[1]
-    )
+    ok = (_is_pair(value) and all(is_int(v) for v in value)
+          and 0 <= value[0] < grid[0] and 0 <= value[1] < grid[1])
     if not ok:
         _fail(name, value, f"a cell (x, y) of ints with 0 <= x < {grid[0]} and 0 <= y < {grid[1]}")
     return (int(value[0]), int(value[1]))
 
 
 def _probability(name: str, value: Any) -> float:
-    if not _is_real(value) or not 0.0 <= value <= 1.0:
-        _fail(name, value, "a probability in [0, 1]")
-    return float(value)
+    return check_real("RestaurantConfig", name, value, 0.0, 1.0, "a probability in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -102,23 +107,13 @@ class RestaurantConfig:
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         set_("_explicit", frozenset(n for n in _DERIVED if getattr(self, n) is not None))
-        grid = self.grid
-        if not (isinstance(grid, (tuple, list)) and len(grid) == 2 and all(_is_int(g) and g >= 1 for g in grid)
-                and grid[0] * grid[1] >= 2):
-            _fail("grid", grid, "(width, height) of positive ints with at least 2 cells")
-        grid = (int(grid[0]), int(grid[1]))
-        set_("grid", grid)
-        set_("robot_start", _cell("robot_start", self.robot_start, grid))
-        cells = grid[0] * grid[1]
-        if not _is_int(self.n_tables) or not 1 <= self.n_tables <= cells - 1:
-            _fail("n_tables", self.n_tables, f"an int in [1, {cells - 1}] (grid cells - 1)")
-        self._resolve_positions(set_)
-        if not _is_int(self.sat_max) or self.sat_max < 1:
-            _fail("sat_max", self.sat_max, "an int >= 1")
+        self._resolve_floor(set_)
+        set_("sat_max", check_int("RestaurantConfig", "sat_max", self.sat_max, 1, MAX_SAT))
         if self.time_max is None:
             set_("time_max", self.n_tables * self.sat_max)
-        elif not _is_int(self.time_max) or self.time_max < 1:
-            _fail("time_max", self.time_max, "an int >= 1 (default n_tables * sat_max)")
+        else:
+            set_("time_max", check_int("RestaurantConfig", "time_max", self.time_max, 1, INT32_MAX,
+                                       f"an int in [1, {INT32_MAX}] (default n_tables * sat_max)"))
         if self.level_drop not in LEVEL_DROP_MODES:
             _fail("level_drop", self.level_drop, f"one of {LEVEL_DROP_MODES}")
         if self.time_max == 1 and self.level_drop == "once":
@@ -128,38 +123,48 @@ class RestaurantConfig:
         set_("p_up_very_unsatisfied", _probability("p_up_very_unsatisfied", self.p_up_very_unsatisfied))
         set_("p_up", _probability("p_up", self.p_up))
         bases = self.penalty_bases
-        if not (isinstance(bases, (tuple, list)) and len(bases) >= 1
-                and all(_is_real(b) and b > 0 for b in bases)):
+        if not (isinstance(bases, (tuple, list, np.ndarray)) and len(bases) >= 1
+                and all(is_real(b) and b > 0 for b in bases)):
             _fail("penalty_bases", bases, "one or more positive finite numbers (base k for sat' = k)")
         set_("penalty_bases", tuple(float(b) for b in bases))
-        if not _is_int(self.penalty_time_cap) or self.penalty_time_cap < 0:
-            _fail("penalty_time_cap", self.penalty_time_cap, "an int >= 0")
+        set_("penalty_time_cap", check_int("RestaurantConfig", "penalty_time_cap", self.penalty_time_cap, 0))
         for flag in ("goto_accrues_wait_penalty", "enable_ask"):
-            if not isinstance(getattr(self, flag), bool):
-                _fail(flag, getattr(self, flag), "True or False")
+            set_(flag, check_flag("RestaurantConfig", flag, getattr(self, flag)))
         set_("ask_accuracy", _probability("ask_accuracy", self.ask_accuracy))
         set_("arrival_prob", _probability("arrival_prob", self.arrival_prob))
         if self.max_ticks is None:
             set_("max_ticks", 12 * self.time_max)
-        elif not _is_int(self.max_ticks) or self.max_ticks < 1:
-            _fail("max_ticks", self.max_ticks, "an int >= 1 (default 12 * time_max)")
+        else:
+            set_("max_ticks", check_int("RestaurantConfig", "max_ticks", self.max_ticks, 1, 2**62,
+                                        "an int in [1, 2**62] (default 12 * time_max)"))
         if self.illegal_action not in ILLEGAL_ACTION_MODES:
             _fail("illegal_action", self.illegal_action, f"one of {ILLEGAL_ACTION_MODES}")
-        if not _is_real(self.illegal_reward):
-            _fail("illegal_reward", self.illegal_reward, "a finite number")
-        set_("illegal_reward", float(self.illegal_reward))
+        set_("illegal_reward", check_real("RestaurantConfig", "illegal_reward", self.illegal_reward,
+                                          allowed="a finite number"))
+        self._check_rewards_are_finite()
 
-    def _resolve_positions(self, set_) -> None:
+    def _resolve_floor(self, set_) -> None:
+        """grid, robot_start, n_tables and table_positions (M1, M2)."""
+        grid = self.grid
+        if not (_is_pair(grid) and all(is_int(g) and 1 <= g <= INT32_MAX for g in grid)
+                and grid[0] * grid[1] >= 2):
+            _fail("grid", grid, f"(width, height) of ints in [1, {INT32_MAX}] with at least 2 cells")
+        grid = (int(grid[0]), int(grid[1]))
+        set_("grid", grid)
+        set_("robot_start", _cell("robot_start", self.robot_start, grid))
+        most = min(grid[0] * grid[1] - 1, MAX_TABLES)
+        set_("n_tables", check_int("RestaurantConfig", "n_tables", self.n_tables, 1, most,
+                                   f"an int in [1, {most}] (grid cells - 1, at most {MAX_TABLES})"))
         if self.table_positions is None:
-            if self.n_tables == 3 and self.grid == (11, 11) and self.robot_start not in _DEFAULT_3_TABLES:
+            if self.n_tables == 3 and grid == (11, 11) and self.robot_start not in _DEFAULT_3_TABLES:
                 positions = _DEFAULT_3_TABLES
             else:
-                positions = spread_layout(self.n_tables, self.grid, self.robot_start)
+                positions = spread_layout(self.n_tables, grid, self.robot_start)
         else:
             raw = self.table_positions
-            if not isinstance(raw, (tuple, list)) or len(raw) != self.n_tables:
+            if isinstance(raw, str) or not isinstance(raw, (tuple, list, np.ndarray)) or len(raw) != self.n_tables:
                 _fail("table_positions", raw, f"a sequence of n_tables = {self.n_tables} cells")
-            positions = tuple(_cell("table_positions", c, self.grid) for c in raw)
+            positions = tuple(_cell("table_positions", c, grid) for c in raw)
             if len(set(positions)) != len(positions):
                 _fail("table_positions", raw, "distinct cells")
             if self.robot_start in positions:
@@ -168,26 +173,43 @@ class RestaurantConfig:
 
     def _resolve_initial_satisfaction(self, set_) -> None:
         value, size = self.initial_satisfaction, self.sat_max + 1
+        allowed = f"an int in [0, {self.sat_max}] or {size} non-negative probabilities summing to 1"
         if value is None:
             value = self.sat_max
-        if _is_int(value):
+        if is_int(value):
             if not 0 <= value <= self.sat_max:
-                _fail("initial_satisfaction", value, f"an int in [0, {self.sat_max}] or {size} probabilities")
+                _fail("initial_satisfaction", value, allowed)
+            value = int(value)
             dist = tuple(1.0 if s == value else 0.0 for s in range(size))
         else:
-            try:
-                dist = tuple(float(p) for p in value)
-            except TypeError:
-                dist = ()
-            if (len(dist) != size or not all(math.isfinite(p) and p >= 0 for p in dist)
-                    or abs(sum(dist) - 1.0) > 1e-9):
-                _fail("initial_satisfaction", value,
-                      f"an int in [0, {self.sat_max}] or {size} non-negative probabilities summing to 1")
-            total = sum(dist)
-            dist = tuple(p / total for p in dist)
-            value = dist
+            ok = (isinstance(value, (tuple, list, np.ndarray)) and len(value) == size
+                  and all(is_real(p) and p >= 0 for p in value))
+            if not ok or abs(math.fsum(float(p) for p in value) - 1.0) > 1e-9:
+                _fail("initial_satisfaction", value, allowed)
+            total = math.fsum(float(p) for p in value)
+            dist = value = tuple(float(p) / total for p in value)
         set_("initial_satisfaction", value)
         set_("_initial_sat_dist", dist)
+
+    def _check_rewards_are_finite(self) -> None:
+        """Every tick reward (M11) and every episode's return must be a finite float.
+
+        A decision sums ``n_tables`` tables over up to 3 ticks, an episode runs ``max_ticks`` ticks
+        (plus a last GOTO's 2), so the bound is ``n_tables * (max_ticks + 2) * largest |tick reward|``.
+        """
+        t_max = min(self.penalty_time_cap, self.time_max)
+        log_penalty = log_largest_penalty(self.penalty_bases, t_max)
+        if log_penalty > _LOG_FLOAT_LIMIT - math.log(self.n_tables * 3):
+            name = "penalty_time_cap" if self.penalty_time_cap > 10 else "penalty_bases"
+            _fail(name, getattr(self, name),
+                  f"penalties -(base ** min(penalty_time_cap, time_max)) that stay finite; here "
+                  f"penalty_bases={self.penalty_bases}, penalty_time_cap={self.penalty_time_cap}, "
+                  f"time_max={self.time_max} give exp({log_penalty:.0f})")
+        largest = max(log_penalty, math.log(max_serve_reward(self.sat_max)),
+                      math.log(self.dist_max / 3.0 + 1.0), math.log(abs(self.illegal_reward) + 1.0))
+        if math.log(self.n_tables) + math.log(self.max_ticks + 2) + largest > _LOG_FLOAT_LIMIT:
+            _fail("max_ticks", self.max_ticks, "a length whose return n_tables * (max_ticks + 2) * "
+                  f"largest tick reward (exp({largest:.0f})) stays finite; lower max_ticks or the penalties")
 
     # -- derived quantities ---------------------------------------------------------------
     @property
@@ -231,10 +253,20 @@ class RestaurantConfig:
         converted = {k: _tupled(v) for k, v in values.items()}
         return cls(**converted)
 
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as plain JSON-ready values (lists for tuples); ``from_mapping`` reads it back."""
+        return {name: _listed(getattr(self, name)) for name in self.field_names()}
+
 
 def _tupled(value: Any) -> Any:
     if isinstance(value, list):
         return tuple(_tupled(v) for v in value)
+    return value
+
+
+def _listed(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_listed(v) for v in value]
     return value
 
 

@@ -2,7 +2,7 @@
 
 It owns the true state (hidden ``sat`` included), the robot's exact belief, the
 tick counter and the random generator; every rule it applies comes from
-:mod:`restaurant_marl.table` (one table's tick) and :mod:`restaurant_marl.belief`
+:mod:`restaurant_marl.table` (one table's tick, arrivals) and :mod:`restaurant_marl.belief`
 (the belief update). The environments are thin adapters around it.
 """
 
@@ -13,11 +13,12 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from .actions import NOOP, Kind, action_mask, decode_action, illegal_reason, raise_illegal
-from .belief import BeliefState, TableBelief, posterior, propagate, tick_of
+from .actions import NOOP, action_mask, decode_action, illegal_reason, raise_illegal
+from .belief import BeliefModel, BeliefState, TableBelief, posterior, propagate
+from .codes import Kind, Tick, tick_of
 from .config import RestaurantConfig
 from .robot import goto_duration, goto_reward
-from .table import EMPTY, NEW_PARTY, STATE_FIELDS, TableModel, Tick
+from .table import EMPTY, STATE_FIELDS, TableModel
 
 __all__ = ["Coordinator", "StepResult"]
 
@@ -28,6 +29,7 @@ class StepResult(NamedTuple):
     ``reward`` is the decision total (every table's tick rewards, plus an M15
     penalty); ``tick_rewards[k]`` is the total of tick ``k`` of the decision, so
     ``sum(gamma**(t0 + k) * tick_rewards[k])`` is its discounted contribution.
+    ``waiting_penalty`` is the part of ``reward`` that is M11's waiting penalties (<= 0).
     """
 
     reward: float
@@ -39,6 +41,7 @@ class StepResult(NamedTuple):
     reading: int
     action: int
     illegal: bool = False
+    waiting_penalty: float = 0.0
 
 
 class Coordinator:
@@ -47,7 +50,7 @@ class Coordinator:
     def __init__(self, config: RestaurantConfig | None = None, seed: int | None = None) -> None:
         self.config = config if config is not None else RestaurantConfig()
         self.table_model = TableModel(self.config)
-        self._new_belief = TableBelief(NEW_PARTY, self.config.initial_sat_distribution)
+        self._new_belief = BeliefModel(self.config, self.table_model).new_party()
         self.reset(seed)
 
     # -- episode control ---------------------------------------------------------------
@@ -139,7 +142,8 @@ class Coordinator:
         kind, target = decode_action(cfg, act)
         ticks, d, bonus = self._schedule(kind, target)
         table_rewards = [0.0] * cfg.n_tables
-        tick_rewards = [self._tick_all(ticks, table_rewards) for _ in range(d)]
+        lived = [self._tick_all(ticks, table_rewards) for _ in range(d)]
+        tick_rewards = [total for total, _ in lived]
         if kind == Kind.GOTO:  # the trip's cost, in its first tick (M7, M11)
             table_rewards[target] += bonus
             tick_rewards[0] += bonus
@@ -155,7 +159,8 @@ class Coordinator:
         self._truncated = not self._terminated and self._tick >= cfg.max_ticks
         reward = sum(table_rewards) + (cfg.illegal_reward if illegal else 0.0)
         return StepResult(reward, tuple(table_rewards), tuple(tick_rewards), d, self._terminated,
-                          self._truncated, self._readings[target] if kind == Kind.ASK else -1, act, illegal)
+                          self._truncated, self._readings[target] if kind == Kind.ASK else -1, act, illegal,
+                          sum(penalty for _, penalty in lived))
 
     def _schedule(self, kind: Kind | None, target: int | None) -> tuple[list[Tick], int, float]:
         """Each table's tick for this action, its duration (M6), and GOTO's first-tick cost."""
@@ -168,27 +173,30 @@ class Coordinator:
         cell = self.config.table_positions[target]
         return ticks, goto_duration(self.config, self._robot, cell), goto_reward(self._robot, cell)
 
-    def _tick_all(self, ticks: list[Tick], table_rewards: list[float]) -> float:
-        """One tick of every table (M8-M11), then arrivals (M14); returns the tick's total reward."""
-        model, rng, total = self.table_model, self._rng, 0.0
+    def _tick_all(self, ticks: list[Tick], table_rewards: list[float]) -> tuple[float, float]:
+        """One tick of every table (M8-M11), then arrivals (M14): the tick's total reward and its
+        waiting penalties (the only negative tick rewards: SERVE earns >= 5, a lift +1, and the
+        travel cost is added by ``step``)."""
+        model, rng, total, penalty = self.table_model, self._rng, 0.0, 0.0
         for i, tick in enumerate(ticks):
             b = self._beliefs[i]
             tr = model.transition(b.obs, tick)
             sat = self._sat[i]
             sat2 = model.sample_sat(sat, tr, rng)
-            r = tr.reward[sat][sat2]
+            r = tr.reward(sat, sat2)
             table_rewards[i] += r
             total += r
+            if r < 0.0:
+                penalty += r
             self._sat[i] = sat2
             self._beliefs[i] = propagate(b, tr)
         if self.config.arrival_prob > 0.0:
             self._arrivals()
-        return total
+        return total, penalty
 
     def _arrivals(self) -> None:
-        p = self.config.arrival_prob
         for i, b in enumerate(self._beliefs):
-            if b.obs == EMPTY and self._rng.random() < p:
+            if self.table_model.sample_arrival(b.obs, self._rng):
                 self._sat[i] = self.table_model.sample_initial_sat(self._rng)
                 self._beliefs[i] = self._new_belief
 

@@ -12,13 +12,12 @@ from typing import Iterable
 import numpy as np
 
 from .coordinator import Coordinator
+from .codes import Request
 from .table import COOK, FOOD, REQUEST, WATER
 
 __all__ = ["RENDER_MODES", "Renderer", "RenderMixin", "check_render_mode", "ansi_frame", "rgb_frame", "save_gif"]
 
 RENDER_MODES = ("ansi", "rgb_array", "human")
-REQUEST_NAMES = ("empty", "want-menu", "ready-to-order", "want-food", "want-drinks", "want-bill",
-                 "cash-ready", "cash-collected", "needs-cleaning")
 _TABLE_CHARS = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 
 # 3 x 5 glyphs, rows top to bottom, for the digits and the few letters the frame uses
@@ -58,7 +57,7 @@ def ansi_frame(coord: Coordinator) -> str:
     for i, obs in enumerate(coord.observations()):
         food, water, cook, request, hand, ts, tr, tq = obs
         bar = "".join(" .:-=+*#%@"[min(9, int(p * 9.999))] for p in coord.belief(i))
-        lines.append(f"T{_table_char(i)} {cfg.table_positions[i]!s:<8} {REQUEST_NAMES[request]:<15}"
+        lines.append(f"T{_table_char(i)} {cfg.table_positions[i]!s:<8} {Request(request).name.lower().replace('_', '-'):<15}"
                      f" food {food} water {water} cook {cook} tq {tq:>2}  E[sat] {expected_sat(coord, i):.2f}"
                      f" P(sat)=[{bar}]")
     return "\n".join(lines)
@@ -102,7 +101,7 @@ def rgb_frame(coord: Coordinator, size: int = 560) -> np.ndarray:
         top, left = header + y * cell + pad, x * cell + pad
         inner = cell - 2 * pad
         block = canvas[top:top + inner, left:left + inner]
-        block[:] = (160, 160, 160) if obs[REQUEST] == 0 else _sat_colour(expected_sat(coord, i) / cfg.sat_max)
+        block[:] = (160, 160, 160) if obs[REQUEST] == Request.EMPTY else _sat_colour(expected_sat(coord, i) / cfg.sat_max)
         scale = max(1, inner // 11)
         _text(canvas, str(obs[REQUEST]), left + inner // 2 - scale, top + pad, scale, (20, 20, 20))
         for k, (value, top_value) in enumerate(((obs[FOOD], 3), (obs[WATER], 3), (obs[COOK], 2))):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .config import RestaurantConfig
+from .rewards import travel_reward
 
 __all__ = ["manhattan", "goto_duration", "goto_reward"]
 
@@ -21,4 +22,4 @@ def goto_duration(config: RestaurantConfig, robot: Cell, target: Cell) -> int:
 
 def goto_reward(robot: Cell, target: Cell) -> float:
     """The target table's reward for the trip, earned once in its first tick (M11, M7)."""
-    return -manhattan(robot, target) / 3.0
+    return travel_reward(manhattan(robot, target))

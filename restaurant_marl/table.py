@@ -1,25 +1,27 @@
-"""One table's rules: the tick (M8-M11), legality (M5), ASK readings (M13).
+"""One table's rules: the tick (M8-M11), legality (M5), ASK readings (M13), arrivals (M14).
 
-A table's state is a tuple of ints ``(sat, food, water, cook, request, hand, ts,
-tr, tq)``; its observed part (M12) is the same tuple without ``sat``. Every
-observed variable evolves deterministically and independently of ``sat``, so a
-tick splits into a cached deterministic :class:`Transition` of the observed part
-and a small Markov kernel on ``sat`` (M8 mixes up, M10 shifts down). The true
-state and the exact belief (B1) both step through the same ``Transition``; this
-module is the one place those rules live.
+A table's state is a tuple of ints ``(sat, food, water, cook, request, hand, ts, tr, tq)``; its
+observed part (M12) is the same tuple without ``sat``. Every observed variable evolves
+deterministically and independently of ``sat``, so a tick splits into a cached deterministic
+:class:`Transition` of the observed part and a small Markov kernel on ``sat`` (M8 mixes up, M10
+shifts down). The true state and the exact belief (B1) both step through the same
+``Transition``; this module is the one place those rules live. Every cost is linear in
+``sat_max``: the kernel moves each sat to at most two others, the reward is a base by sat' plus
+a bonus for a rise, and an ASK reading is one of at most three values.
 """
 
 from __future__ import annotations
 
-from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
 
+from .codes import Kind, Request, Tick
 from .config import RestaurantConfig
+from .rewards import LIFT_BONUS, serve_reward, waiting_penalty
 
 __all__ = [
-    "Tick", "Transition", "TableModel", "EMPTY", "NEW_PARTY", "OBS_FIELDS", "STATE_FIELDS",
+    "Transition", "TickReward", "TableModel", "EMPTY", "NEW_PARTY", "OBS_FIELDS", "STATE_FIELDS",
     "is_busy", "is_waiting", "can_serve",
 ]
 
@@ -28,20 +30,8 @@ OBS_FIELDS = STATE_FIELDS[1:]
 FOOD, WATER, COOK, REQUEST, HAND, TS, TR, TQ = range(8)  # indices into an observed tuple
 Obs = tuple[int, ...]
 
-EMPTY: Obs = (0, 0, 0, 0, 0, 0, 0, 0)  # request 0: no party seated (M2)
-NEW_PARTY: Obs = (0, 0, 0, 1, 1, 0, 0, 0)  # want-menu, hand raised, all else 0 (M3)
-
-
-class Tick(IntEnum):
-    """What one tick does to a table. TRAVEL: the robot is on its way here (GOTO, M11)."""
-
-    NOOP = 0
-    SERVE = 1
-    FOOD_NOT_READY = 2
-    BE_BACK = 3
-    ASK = 4
-    TRAVEL = 5
-
+EMPTY: Obs = (0, 0, 0, int(Request.EMPTY), 0, 0, 0, 0)  # no party seated (M2)
+NEW_PARTY: Obs = (0, 0, 0, int(Request.WANT_MENU), 1, 0, 0, 0)  # hand raised, all else 0 (M3)
 
 _RAISES_SAT = (Tick.SERVE, Tick.FOOD_NOT_READY, Tick.BE_BACK)  # M8
 
@@ -59,17 +49,35 @@ def is_waiting(obs: Obs) -> bool:
 def can_serve(obs: Obs) -> bool:
     """SERVE is legal (M5 via M9): a seated party whose request can be advanced now."""
     request = obs[REQUEST]
-    if request == 3:
+    if request == Request.WANT_FOOD:
         return obs[COOK] == 2
-    if request == 5:
+    if request == Request.WANT_BILL:
         return obs[FOOD] == 3 and obs[WATER] == 3
-    return request != 0
+    return request != Request.EMPTY
+
+
+class TickReward:
+    """M11's reward of one tick as a function of ``(sat, sat')``: ``base[sat']``, plus
+    ``lift[sat']`` when ``sat' > sat`` (the bonus of a communication that lifts sat')."""
+
+    __slots__ = ("base", "lift")
+
+    def __init__(self, base: tuple[float, ...], lift: tuple[float, ...]) -> None:
+        self.base, self.lift = base, lift
+
+    def __call__(self, sat: int, sat_after: int) -> float:
+        reward = self.base[sat_after]
+        return reward + self.lift[sat_after] if sat_after > sat else reward
+
+    def __getitem__(self, sat: int) -> tuple[float, ...]:
+        """The rewards of every sat' from pre-tick ``sat`` (``reward[sat][sat']``)."""
+        return tuple(self(sat, s2) for s2 in range(len(self.base)))
 
 
 class Transition(NamedTuple):
     """One tick from an observed state under one ``Tick``, for every possible ``sat``.
 
-    ``moves[s]`` lists ``(s', p)``; ``reward[s][s']`` is the tick's reward (M11);
+    ``moves[s]`` lists ``(s', p)``; ``reward(s, s')`` is the tick's reward (M11);
     ``expected[s]`` is the reward expected from pre-tick ``s``.
     """
 
@@ -77,7 +85,7 @@ class Transition(NamedTuple):
     up: bool
     drop: int
     moves: tuple[tuple[tuple[int, float], ...], ...]
-    reward: tuple[tuple[float, ...], ...]
+    reward: TickReward
     expected: tuple[float, ...]
     keeps_sat: bool  # no M8 and no M10 drop: the sat distribution is unchanged
 
@@ -99,35 +107,35 @@ class TableModel:
         self._cache: dict[tuple[Obs, int], Transition] = {}
         self._moves_cache: dict[tuple[bool, int], tuple] = {}
         self._legal_cache: dict[tuple[Obs, bool], tuple[bool, ...]] = {}
-        self._reward_cache: dict[tuple, tuple[tuple[float, ...], ...]] = {}
-        self.ask_likelihood = self._ask_likelihood()
+        self._reward_cache: dict[tuple, TickReward] = {}
+        self._readings = self._reading_table()
 
     # -- M9 + M10: the observed part -------------------------------------------------
     def _observed_tick(self, obs: Obs, tick: Tick) -> tuple[Obs, bool, int]:
         """Next observed state, whether M8 applies, and how far sat drops (M10)."""
         cfg = self.config
         food, water, cook, request, hand, ts, tr, tq = obs
-        if request == 0:
+        if request == Request.EMPTY:
             return obs, False, 0
         up = tick in _RAISES_SAT and hand == 1
         reset_tq = reset_ts = reset_tr = False
         if tick == Tick.SERVE:  # M9, by the pre-state request
-            if request == 2:
+            if request == Request.READY_TO_ORDER:
                 cook, tr, reset_tr = 0, 0, True
-            elif request == 3:
+            elif request == Request.WANT_FOOD:
                 food, ts, reset_ts = 1, 0, True
-            elif request == 4:
+            elif request == Request.WANT_DRINKS:
                 water, ts, reset_ts = 1, 0, True
-            elif request == 7:
+            elif request == Request.CASH_COLLECTED:
                 hand = 0
-            elif request == 8:
+            elif request == Request.NEEDS_CLEANING:
                 return EMPTY, up, 0
             request += 1
             tq, reset_tq = 0, True
         time_max, drop = cfg.time_max, 0
         busy = food in (1, 2) or water in (1, 2)
         if hand == 1 and not busy and not reset_tq and tq < time_max:  # M10 waiting
-            q = cfg.sat_max + 1 if request == 3 else cfg.sat_max
+            q = cfg.sat_max + 1 if request == Request.WANT_FOOD else cfg.sat_max
             drop = self._levels(tq, q)
             tq += 1
         if busy and not reset_ts and ts < time_max:  # M10 eating / drinking
@@ -135,7 +143,7 @@ class TableModel:
             ts += 1
             food = min(3, food + grow) if food in (1, 2) else food
             water = min(3, water + grow) if water in (1, 2) else water
-        if request == 3:  # M10 cooking
+        if request == Request.WANT_FOOD:  # M10 cooking
             if cook == 2 and not reset_tr and tr < time_max:
                 tr += 1
             cook = min(2, (tq * 3) // time_max)
@@ -164,10 +172,10 @@ class TableModel:
             rows.append(tuple((s2, q) for s2, q in outcomes if q > 0.0))
         return tuple(rows)
 
-    def _rewards(self, obs: Obs, tick: Tick) -> tuple[tuple[float, ...], ...]:
-        """``reward[s][s']`` of the tick (M11); it depends on obs only through waiting and t."""
+    def _rewards(self, obs: Obs, tick: Tick) -> TickReward:
+        """The tick's reward (M11); it depends on obs only through waiting and t."""
         cfg = self.config
-        if obs[REQUEST] == 0 or (tick == Tick.TRAVEL and not cfg.goto_accrues_wait_penalty):
+        if obs[REQUEST] == Request.EMPTY or (tick == Tick.TRAVEL and not cfg.goto_accrues_wait_penalty):
             key = ("zero",)
         elif tick == Tick.SERVE:
             key = ("serve",)
@@ -175,26 +183,22 @@ class TableModel:
             key = ("wait", is_waiting(obs), min(obs[TQ], cfg.penalty_time_cap))
         found = self._reward_cache.get(key)
         if found is None:
-            found = self._reward_cache[key] = tuple(self._reward_row(key, s) for s in range(self.n_sat))
+            found = self._reward_cache[key] = self._build_reward(key)
         return found
 
-    def _reward_row(self, key: tuple, s: int) -> tuple[float, ...]:
-        """Reward of the tick for pre-sat ``s`` and every sat' (M11)."""
-        cfg = self.config
+    def _build_reward(self, key: tuple) -> TickReward:
+        """M11 by sat': SERVE's reward; otherwise the waiting penalty for sat' below the bases'
+        length, and the lift bonus at or above it."""
+        cfg, sats = self.config, range(self.n_sat)
+        zeros = (0.0,) * self.n_sat
         if key[0] == "zero":
-            return (0.0,) * self.n_sat
+            return TickReward(zeros, zeros)
         if key[0] == "serve":
-            return tuple(5.0 * (cfg.sat_max - s2 + 1) for s2 in range(self.n_sat))
+            return TickReward(tuple(serve_reward(cfg.sat_max, s2) for s2 in sats), zeros)
         _, waiting, t = key
-        bases, row = cfg.penalty_bases, []
-        for s2 in range(self.n_sat):
-            if waiting and s2 < len(bases):
-                row.append(-(bases[s2] ** t))
-            elif s2 >= len(bases) and s2 > s:
-                row.append(1.0)
-            else:
-                row.append(0.0)
-        return tuple(row)
+        low = len(cfg.penalty_bases)
+        base = tuple(waiting_penalty(cfg.penalty_bases[s2], t) if waiting and s2 < low else 0.0 for s2 in sats)
+        return TickReward(base, tuple(LIFT_BONUS if s2 >= low else 0.0 for s2 in sats))
 
     def transition(self, obs: Obs, tick: Tick | int) -> Transition:
         """The (cached) tick of a table in observed state ``obs`` under ``tick``."""
@@ -206,7 +210,7 @@ class TableModel:
         next_obs, up, drop = self._observed_tick(obs, tick)
         moves = self._moves(up, drop)
         reward = self._rewards(obs, tick)
-        expected = tuple(sum(p * reward[s][s2] for s2, p in moves[s]) for s in range(self.n_sat))
+        expected = tuple(sum(p * reward(s, s2) for s2, p in moves[s]) for s in range(self.n_sat))
         keeps_sat = drop == 0 and not (up and any(self._p_up))
         found = Transition(next_obs, up, drop, moves, reward, expected, keeps_sat)
         self._cache[key] = found
@@ -230,44 +234,58 @@ class TableModel:
         return max(s for s, p in enumerate(dist) if p > 0.0)
 
     def tick_distribution(self, state: tuple[int, ...], tick: Tick | int) -> list[tuple[float, tuple[int, ...], float]]:
-        """Exact outcomes ``(probability, next state, reward)`` of one tick of one table.
-
-        Includes M14 arrivals when the table is empty after the tick.
-        """
+        """Exact outcomes ``(probability, next state, reward)`` of one tick of one table, M14 included."""
         sat, obs = state[0], tuple(state[1:])
         tr = self.transition(obs, tick)
+        seat = self.arrival_probability(tr.next_obs)
         outcomes = []
         for s2, p in tr.moves[sat]:
-            reward = tr.reward[sat][s2]
-            if tr.next_obs[REQUEST] == 0 and self.config.arrival_prob > 0.0:
-                pa = self.config.arrival_prob
-                outcomes.append((p * (1.0 - pa), (s2,) + tr.next_obs, reward))
-                outcomes.extend((p * pa * q, (s0,) + NEW_PARTY, reward)
+            reward = tr.reward(sat, s2)
+            if seat > 0.0:
+                outcomes.append((p * (1.0 - seat), (s2,) + tr.next_obs, reward))
+                outcomes.extend((p * seat * q, (s0,) + NEW_PARTY, reward)
                                 for s0, q in enumerate(self.config.initial_sat_distribution) if q > 0.0)
             else:
                 outcomes.append((p, (s2,) + tr.next_obs, reward))
         return [o for o in outcomes if o[0] > 0.0]
 
+    # -- M14 ---------------------------------------------------------------------------
+    def arrival_probability(self, obs: Obs) -> float:
+        """The chance that a new party (M3) sits at this table at the end of a tick (M14)."""
+        return self.config.arrival_prob if obs[REQUEST] == Request.EMPTY else 0.0
+
+    def sample_arrival(self, obs: Obs, rng: np.random.Generator) -> bool:
+        """Whether a new party sits down at the end of this tick (one draw, only when it can)."""
+        p = self.arrival_probability(obs)
+        return p > 0.0 and rng.random() < p
+
     # -- M13 ---------------------------------------------------------------------------
-    def _ask_likelihood(self) -> tuple[tuple[float, ...], ...]:
-        """``L[z][s] = P(reading z | sat s)`` (M13)."""
+    def _reading_table(self) -> tuple[tuple[tuple[int, float], ...], ...]:
+        """Per true sat s: ``(z, P(z | s))`` for the readings of positive probability, z ascending (M13)."""
         n, acc = self.n_sat, self.config.ask_accuracy
-        table = [[0.0] * n for _ in range(n)]
+        table = []
         for s in range(n):
             neighbours = [z for z in (s - 1, s + 1) if 0 <= z < n]
-            table[s][s] += acc
-            for z in neighbours:
-                table[z][s] += (1.0 - acc) / len(neighbours)
-        return tuple(tuple(row) for row in table)
+            row = {s: acc, **{z: (1.0 - acc) / len(neighbours) for z in neighbours}}
+            table.append(tuple((z, p) for z, p in sorted(row.items()) if p > 0.0))
+        return tuple(table)
+
+    def readings(self, sat: int) -> tuple[tuple[int, float], ...]:
+        """The ASK readings of a true ``sat`` and their probabilities (M13)."""
+        return self._readings[sat]
+
+    def reading_likelihood(self, z: int, sat: int) -> float:
+        """``P(reading z | sat)`` (M13)."""
+        return next((p for r, p in self._readings[sat] if r == z), 0.0)
 
     def sample_reading(self, sat: int, rng: np.random.Generator) -> int:
         """An ASK reading of a true ``sat`` (M13)."""
         u, acc = rng.random(), 0.0
-        for z in range(self.n_sat):
-            acc += self.ask_likelihood[z][sat]
+        for z, p in self._readings[sat]:
+            acc += p
             if u < acc:
                 return z
-        return max(z for z in range(self.n_sat) if self.ask_likelihood[z][sat] > 0.0)
+        return self._readings[sat][-1][0]
 
     # -- M5 ----------------------------------------------------------------------------
     def legal_kinds(self, obs: Obs, robot_here: bool) -> tuple[bool, ...]:
@@ -282,12 +300,12 @@ class TableModel:
     @staticmethod
     def legal(obs: Obs, kind: int, robot_here: bool) -> bool:
         """Whether per-table action ``kind`` (``Kind`` value) is legal (M5)."""
-        if kind == 0:  # GOTO
-            return not robot_here and obs[REQUEST] != 0
+        if kind == Kind.GOTO:
+            return not robot_here and obs[REQUEST] != Request.EMPTY
         if not robot_here:
             return False
-        if kind == 1:
+        if kind == Kind.SERVE:
             return can_serve(obs)
-        if kind == 2:
-            return obs[REQUEST] == 3 and obs[COOK] < 2
+        if kind == Kind.FOOD_NOT_READY:
+            return obs[REQUEST] == Request.WANT_FOOD and obs[COOK] < 2
         return obs[HAND] == 1  # BE_BACK, ASK

@@ -12,7 +12,7 @@ from typing import Sequence
 
 from .belief import BeliefModel, BeliefState
 from .config import RestaurantConfig
-from .spaces import parse_robot_observation
+from .observation import parse_robot_observation
 
 __all__ = ["BeliefTracker"]
 

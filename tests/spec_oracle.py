@@ -1,6 +1,6 @@
 """An independent, literal reading of the spec's tick rules, for cross-checking the library.
 
-Written from ``shared/spec/restaurant-model.md`` without using ``restaurant_marl.table``:
+Written from ``docs/spec.md`` without using ``restaurant_marl.table``:
 dict-based and step by step, slow and plain on purpose.
 """
 

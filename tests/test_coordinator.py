@@ -183,7 +183,7 @@ def test_M13_ask_reading_and_bayes_posterior():
     prior = np.array(propagate(before, c.table_model.transition(before.obs, Tick.ASK)).sat)
     assert np.allclose(prior, [0, 0.5, 0.5, 0, 0, 0])  # time_max 5: GOTO and ASK ticks each drop sat
     assert 0 <= r.reading <= 5 and c.readings == (r.reading,)
-    like = np.array([c.table_model.ask_likelihood[r.reading][s] for s in range(6)])
+    like = np.array([c.table_model.reading_likelihood(r.reading, s) for s in range(6)])
     expected = prior * like / (prior * like).sum()
     assert np.allclose(c.belief(0), expected, atol=1e-12)
     assert c.step(NOOP).reading == -1 and c.readings == (-1,)

@@ -180,12 +180,13 @@ def test_M11_shorter_penalty_bases_generalise():
 
 # -- M13 ------------------------------------------------------------------------------
 def test_M13_reading_likelihood(model):
-    L = model.ask_likelihood
-    assert L[0][0] == 0.8 and L[1][0] == pytest.approx(0.2)
-    assert L[2][3] == pytest.approx(0.1) and L[4][3] == pytest.approx(0.1) and L[3][3] == 0.8
-    assert L[4][5] == pytest.approx(0.2)
+    L = model.reading_likelihood
+    assert L(0, 0) == 0.8 and L(1, 0) == pytest.approx(0.2)
+    assert L(2, 3) == pytest.approx(0.1) and L(4, 3) == pytest.approx(0.1) and L(3, 3) == 0.8
+    assert L(4, 5) == pytest.approx(0.2) and L(0, 3) == 0.0
     for s in range(6):
-        assert sum(L[z][s] for z in range(6)) == pytest.approx(1.0, abs=1e-12)
+        assert sum(L(z, s) for z in range(6)) == pytest.approx(1.0, abs=1e-12)
+        assert model.readings(s) == tuple((z, L(z, s)) for z in range(6) if L(z, s) > 0)
 
 
 def test_M13_sampled_readings_seeded(model):
