@@ -14,7 +14,7 @@ import argparse
 import time
 
 from machine import describe
-from policies.evaluate import aggregate, evaluate
+from policies.lab.evaluate import aggregate, evaluate
 from restaurant_marl import RestaurantConfig
 
 

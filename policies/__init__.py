@@ -30,17 +30,25 @@ REGISTRY: dict[str, type[Policy]] = {
 }
 
 
-def available() -> dict[str, dict[str, Any]]:
-    """Every policy name with its one-line description and keyword parameters (with defaults)."""
+def available(config: RestaurantConfig | None = None) -> dict[str, dict[str, Any]]:
+    """Every policy name with its one-line description and keyword parameters, with the defaults
+    ``make(name, config)`` would use: a planner's default horizon depends on the config (MTP
+    plans fewer ticks ahead in bigger restaurants), so pass the config you will build with."""
+    config = config if config is not None else RestaurantConfig()
     out = {}
     for name, cls in REGISTRY.items():
-        params = {p.name: p.default for p in inspect.signature(cls.__init__).parameters.values()
-                  if p.name not in ("self", "config")}
-        if "horizon" in params and params["horizon"] is None:
-            params["horizon"] = cls.default_horizon
         doc = (cls.__doc__ or "").strip().splitlines()
-        out[name] = {"description": doc[0] if doc else "", "parameters": params}
+        out[name] = {"description": doc[0] if doc else "", "parameters": _parameters(cls, config)}
     return out
+
+
+def _parameters(cls: type[Policy], config: RestaurantConfig) -> dict[str, Any]:
+    """``cls``'s keyword parameters and their defaults for ``config`` (horizon=None resolved)."""
+    params = {p.name: p.default for p in inspect.signature(cls.__init__).parameters.values()
+              if p.name not in ("self", "config")}
+    if "horizon" in params and params["horizon"] is None:
+        params["horizon"] = cls.default_horizon_for(config)
+    return params
 
 
 def make(name: str, config: RestaurantConfig | None = None, **kwargs: Any) -> Policy:
@@ -48,8 +56,9 @@ def make(name: str, config: RestaurantConfig | None = None, **kwargs: Any) -> Po
     if name not in REGISTRY:
         raise ValueError(f"unknown policy {name!r}; available: {', '.join(REGISTRY)}")
     cls = REGISTRY[name]
-    valid = set(available()[name]["parameters"])
+    config = config if config is not None else RestaurantConfig()
+    valid = set(_parameters(cls, config))
     unknown = sorted(set(kwargs) - valid)
     if unknown:
         raise ValueError(f"policy {name!r} has no parameter(s) {unknown}; valid: {', '.join(sorted(valid))}")
-    return cls(config if config is not None else RestaurantConfig(), **kwargs)
+    return cls(config, **kwargs)

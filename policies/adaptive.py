@@ -14,10 +14,14 @@ from __future__ import annotations
 import math
 import time
 
+from typing import Any
+
 from restaurant_marl import BeliefState
+from restaurant_marl.validate import check_flag, check_int, fail
 
 from .base import PlannerTimeout, PlanResult, best_action, tie_tolerance
 from .baselines import FCFSPolicy
+from .bounds import GainBounds
 from .mtp import GainSearch, MTPPlanner
 from .rollout import rollout_value
 
@@ -34,18 +38,24 @@ class AdaptiveMTPPlanner(MTPPlanner):
 
     name = "mtp-adaptive"
     default_horizon = 20
+    max_target = 10**6  # ticks of a finite target horizon; its search branches only max_depth deep
 
     def __init__(self, config, horizon: int | None = 20, discount: float = 0.95, time_budget: float | None = 1.0,
                  max_depth: int = 6, relax_cap: int = 6, rollout: bool = True, seed: int | None = None) -> None:
-        if horizon is None and not (discount < 1.0 and config.arrival_prob == 0.0):
-            raise ValueError("horizon=None (infinite) needs discount < 1 and arrival_prob = 0")
-        if not isinstance(max_depth, int) or max_depth < 1:
-            raise ValueError(f"max_depth={max_depth!r} is invalid: allowed an int >= 1 (ticks)")
-        self.max_depth = max_depth
         self._infinite = horizon is None
-        self.rollout = rollout and config.arrival_prob == 0.0
+        self.rollout = check_flag(self.name, "rollout", rollout)
+        super().__init__(config, 1 if self._infinite else horizon, discount, time_budget, relax_cap, seed)
+        if self._infinite and not (self.discount < 1.0 and config.arrival_prob == 0.0):
+            fail(self.name, "horizon", None, "an int with discount = 1 or arrivals (None, infinite, needs "
+                 "discount < 1 and arrival_prob = 0)")
+        self.max_depth = super()._check_horizon(max_depth, "max_depth")
+        self.rollout = self.rollout and config.arrival_prob == 0.0
         self._fcfs = FCFSPolicy(config)
-        super().__init__(config, 1 if horizon is None else horizon, discount, time_budget, relax_cap, seed)
+
+    def _check_horizon(self, horizon: Any, name: str = "horizon") -> int:
+        """The target horizon: any number of ticks up to ``max_target`` (the depth is what searches)."""
+        return check_int(self.name, name, horizon, 1, self.max_target,
+                         f"None (infinite) or an int in [1, {self.max_target}] (ticks)")
 
     @classmethod
     def default_horizon_for(cls, config) -> int:
@@ -55,11 +65,9 @@ class AdaptiveMTPPlanner(MTPPlanner):
     def target(self) -> int | float:
         return math.inf if self._infinite else self.horizon
 
-    def plan(self, belief: BeliefState, horizon: int | None = None) -> PlanResult:
-        target = self.target if horizon is None else horizon
-        start, deadline = time.perf_counter(), self._deadline()
+    def _plan(self, belief: BeliefState, target: int | float, start: float) -> PlanResult:
+        deadline = self._deadline(start)
         tables = self.tables
-        tables.trim()
         result, nodes, depth = None, 0, 1
         rollouts = self._rollouts(belief, target, tables) if self.rollout and target > 1 else {}
         while depth <= min(self.max_depth, target):
@@ -81,8 +89,10 @@ class AdaptiveMTPPlanner(MTPPlanner):
             if exact or all(lower[action] >= u + tie_tolerance(u) for u in others):
                 break
             depth += 1
-        if result is None:  # not even depth 1 fitted in the budget: leave everyone alone this decision
-            return PlanResult(0, math.nan, {}, nodes, time.perf_counter() - start, timed_out=True)
+        if result is None:  # not even depth 1 fitted in the budget: the best rollout, or leave everyone alone
+            bounds = GainBounds(self.config, tables, self.layout, belief, target, self.relax_cap)
+            upper = tables.leave_alone(belief, target) + bounds.reward_bound(0, {}, target)
+            return self._timed_out(belief, target, rollouts, nodes, start, upper)
         timed_out = time.perf_counter() > deadline
         return result._replace(seconds=time.perf_counter() - start, timed_out=timed_out)
 
@@ -96,7 +106,8 @@ class AdaptiveMTPPlanner(MTPPlanner):
         """Per first action: lower bounds (plan ``depth`` ticks, then NOOP) and upper bounds."""
         low = GainSearch(self, belief, target=target, depth=depth, leaf="noop", deadline=deadline, tables=tables)
         high = GainSearch(self, belief, target=target, depth=depth, leaf="bound", deadline=deadline, tables=tables)
-        lower_gain, base = low.root_q()
+        base = low.leave_alone()
+        lower_gain = low.root_q()
         upper_gain = high.root_all()
         lower = {a: base + g for a, g in lower_gain.items()}
         upper = {a: base + g for a, g in upper_gain.items()}

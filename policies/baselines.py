@@ -6,6 +6,7 @@ import numpy as np
 
 from restaurant_marl import NOOP, BeliefState, Kind, Request, encode_action
 from restaurant_marl.table import REQUEST, TQ, is_waiting
+from restaurant_marl.validate import check_real
 
 from .base import Policy, best_action, discounted
 
@@ -55,7 +56,7 @@ class GreedyPolicy(Policy):
     name = "greedy"
 
     def __init__(self, config, discount: float = 0.95, seed: int | None = None) -> None:
-        self.discount = float(discount)
+        self.discount = check_real(self.name, "discount", discount, 0.0, 1.0, "a number in (0, 1]", low_open=True)
         super().__init__(config, seed)
 
     def act_belief(self, belief: BeliefState) -> int:

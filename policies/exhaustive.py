@@ -22,36 +22,37 @@ class ExhaustivePlanner(Planner):
 
     name = "exhaustive"
     default_horizon = 3
+    max_unbudgeted_horizon = 12
 
-    def plan(self, belief: BeliefState, horizon: int | None = None) -> PlanResult:
-        h = self.horizon if horizon is None else horizon
-        start, deadline = time.perf_counter(), self._deadline()
-        memo: dict = {}
+    def _plan(self, belief: BeliefState, horizon: int, start: float) -> PlanResult:
+        self._deadline_at = self._deadline(start)
         self._nodes = 0
+        memo: dict = {}
         q: dict[int, float] = {}
         try:
             for a in self.model.legal_actions(belief):
-                value = self._q(belief, a, h, memo, deadline)
+                value = self._q(belief, a, horizon, memo)
                 if value is not None:
                     q[a] = value
         except PlannerTimeout:
-            action = best_action(q) if q else 0
-            return PlanResult(action, math.nan, q, self._nodes, time.perf_counter() - start, timed_out=True)
+            return self._timed_out(belief, horizon, q, self._nodes, start)
         action = best_action(q)
         return PlanResult(action, q[action], q, self._nodes, time.perf_counter() - start,
-                          lower=q[action], upper=q[action], depth=h)
+                          lower=q[action], upper=q[action], depth=horizon)
 
-    def _q(self, b: BeliefState, a: int, h: int, memo: dict, deadline: float) -> float | None:
+    def _q(self, b: BeliefState, a: int, h: int, memo: dict) -> float | None:
         """Q_h(b, a) of M7, or None when the action does not fit in h ticks."""
+        if time.perf_counter() > self._deadline_at:
+            raise PlannerTimeout
         step = self.model.step(b, a)
         if step.ticks > h:
             return None
         g = self.discount
         immediate = discounted(step.tick_rewards, g)
-        future = sum(p * self._value(nb, h - step.ticks, memo, deadline) for p, _, nb in step.outcomes)
+        future = sum(p * self._value(nb, h - step.ticks, memo) for p, _, nb in step.outcomes)
         return immediate + g ** step.ticks * future
 
-    def _value(self, b: BeliefState, h: int, memo: dict, deadline: float) -> float:
+    def _value(self, b: BeliefState, h: int, memo: dict) -> float:
         if h == 0:
             return 0.0
         key = (b, h)
@@ -59,11 +60,9 @@ class ExhaustivePlanner(Planner):
         if found is not None:
             return found
         self._nodes += 1
-        if self._nodes % 256 == 0 and time.perf_counter() > deadline:
-            raise PlannerTimeout
         best = -math.inf
         for a in self.model.legal_actions(b):
-            value = self._q(b, a, h, memo, deadline)
+            value = self._q(b, a, h, memo)
             if value is not None and value > best:
                 best = value
         memo[key] = best

@@ -7,14 +7,15 @@ from typing import Callable
 
 from restaurant_marl import NOOP, BeliefModel, BeliefState
 
-from .base import discounted
-from .search import TableSearch
+from restaurant_marl.rewards import discounted
+
+from .table_values import TableValues
 
 __all__ = ["rollout_value"]
 
 
 def rollout_value(model: BeliefModel, choose: Callable[[BeliefState], int], belief: BeliefState,
-                  ticks: int | float, discount: float, tables: TableSearch, first: int | None = None,
+                  ticks: int | float, discount: float, tables: TableValues, first: int | None = None,
                   max_decisions: int = 2000) -> float:
     """E[sum_t discount**t r_t] over ``ticks`` ticks of ``first`` then ``choose`` (M7), on the belief.
 

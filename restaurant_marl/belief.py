@@ -117,6 +117,7 @@ class BeliefModel:
         self.config = config
         self.table_model = table_model or TableModel(config)
         self._new_party = TableBelief(NEW_PARTY, config.initial_sat_distribution)
+        self._arrivals_on = config.arrival_prob > 0.0
 
     def initial_belief(self) -> BeliefState:
         """Every table with a new party (M3), the robot at ``robot_start``."""
@@ -192,7 +193,10 @@ class BeliefModel:
             for p, b in frontier:
                 tr = model.transition(b.obs, tick)
                 total += p * expected_reward(b, tr)
-                nxt.extend(self._arrivals(p, propagate(b, tr)))
+                if self._arrivals_on:
+                    nxt.extend(self._arrivals(p, propagate(b, tr)))
+                else:
+                    nxt.append((p, propagate(b, tr)))
             rewards.append(total)
             frontier = nxt
         if not ask:

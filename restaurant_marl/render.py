@@ -12,6 +12,7 @@ from typing import Iterable
 import numpy as np
 
 from .coordinator import Coordinator
+from .files import atomic_path
 from .codes import Request
 from .table import COOK, FOOD, REQUEST, WATER
 
@@ -190,13 +191,21 @@ class RenderMixin:
 
 
 def save_gif(frames: Iterable[np.ndarray], path: str, fps: int = 4) -> str:
-    """Write ``rgb_array`` frames as an animated GIF (needs Pillow)."""
+    """Write ``rgb_array`` frames as an animated GIF (needs Pillow).
+
+    Atomically (:func:`restaurant_marl.files.atomic_path`): a failure or an interrupt never
+    leaves half a GIF nor destroys an earlier one.
+    """
     try:
         from PIL import Image
     except ImportError as err:
         raise ImportError('save_gif needs Pillow: pip install "restaurant-marl[gif]"') from err
+    if not fps > 0:
+        raise ValueError(f"fps={fps!r} is invalid: allowed a number > 0")
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
     if not images:
         raise ValueError("save_gif needs at least one frame")
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    with atomic_path(path) as temp:
+        images[0].save(temp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps),
+                       loop=0)
     return path

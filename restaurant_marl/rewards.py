@@ -1,5 +1,5 @@
-"""M11's reward terms, each written once: the simulator, the beliefs, the planners' bounds and the
-config's overflow check all call these.
+"""M11's reward terms and M7's discounting, each written once: the simulator, the beliefs, the
+planners, the evaluation and the config's overflow check all call these.
 """
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 from typing import Sequence
 
 __all__ = ["serve_reward", "max_serve_reward", "waiting_penalty", "LIFT_BONUS", "travel_reward",
-           "log_largest_penalty"]
+           "log_largest_penalty", "discounted"]
 
 LIFT_BONUS = 1.0  # a communication that lifts sat' to neutral or better (M11)
 
@@ -36,3 +36,12 @@ def travel_reward(distance: int) -> float:
 def log_largest_penalty(bases: Sequence[float], t_max: int) -> float:
     """``log`` of the largest ``|waiting_penalty|`` with t up to ``t_max``, without overflowing."""
     return max(t_max * math.log(b) if b > 1.0 else 0.0 for b in bases)
+
+
+def discounted(rewards: Sequence[float], discount: float, first_tick: int = 0) -> float:
+    """``sum_k discount**(first_tick + k) * rewards[k]``: every tick discounted on its own (M7)."""
+    total, weight = 0.0, discount ** first_tick
+    for r in rewards:
+        total += weight * r
+        weight *= discount
+    return total

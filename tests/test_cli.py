@@ -2,6 +2,8 @@
 
 import csv
 import json
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -14,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def run(*args, cwd=None):
     exe = shutil.which("restaurant-marl")
-    cmd = [exe] if exe else [sys.executable, "-m", "policies.cli"]
+    cmd = [exe] if exe else [sys.executable, "-m", "policies.lab.cli"]
     return subprocess.run(cmd + [str(a) for a in args], capture_output=True, text=True, cwd=cwd or ROOT,
                           timeout=300)
 
@@ -30,6 +32,17 @@ def test_policies_lists_every_policy_and_its_parameters():
     for name in ("random", "fcfs", "greedy", "exhaustive", "mtp", "mtp-adaptive"):
         assert name in out.stdout
     assert "horizon=8" in out.stdout
+
+
+def test_policies_reports_the_default_horizon_of_the_given_config(tmp_path):
+    twelve = run("policies", "--tables", 12)
+    assert twelve.returncode == 0, twelve.stderr
+    mtp_line = twelve.stdout.split("\nmtp ")[1].splitlines()[1]
+    assert "horizon=6" in mtp_line and "depends on the config" in twelve.stdout
+    scenario = tmp_path / "ask.toml"
+    scenario.write_text("enable_ask = true\n")
+    ask = run("policies", "--config", scenario)
+    assert ask.returncode == 0 and "horizon=5" in ask.stdout.split("\nmtp ")[1].splitlines()[1]
 
 
 def test_evaluate_writes_results_csv_plot_and_trace(tmp_path):
@@ -75,19 +88,33 @@ def test_scenario_file_fields_are_used(tmp_path):
     assert report["config"]["enable_ask"] is True and report["config"]["table_positions"] == [[1, 1], [4, 4]]
 
 
+def test_a_scenario_with_only_a_restaurant_table_is_used(tmp_path):
+    scenario = tmp_path / "table.toml"
+    scenario.write_text("[restaurant]\nn_tables = 2\nmax_ticks = 30\n")
+    out = run("evaluate", "--config", scenario, "--episodes", 1, "--policies", "fcfs", "--out", tmp_path / "o",
+              "--quiet")
+    assert out.returncode == 0, out.stderr
+    config = json.loads((tmp_path / "o" / "results.json").read_text())["config"]
+    assert config["n_tables"] == 2 and config["max_ticks"] == 30
+
+
 @pytest.mark.parametrize("content,message", [
     ("n_tabels = 2\n", "unknown RestaurantConfig field.*n_tabels.*valid fields: n_tables"),
     ("n_tables = 0\n", "RestaurantConfig.n_tables=0 is invalid"),
     ("n_tables = \n", "not valid TOML"),
+    (b"n_tables = 2\n\xff\xfe", "not UTF-8"),
+    ("penalty_bases = [1e300, 1.7, 1.4]\n", "RestaurantConfig.penalty_bases=.* is invalid"),
+    ("n_tables = 2\n[restaurant]\nmax_ticks = 30\n", r"keys \['n_tables'\] sit beside the \[restaurant\] table"),
+    ("restaurant = 3\n", "'restaurant' must be a table"),
 ])
 def test_bad_scenarios_exit_2_with_a_clear_message(tmp_path, content, message):
     scenario = tmp_path / "bad.toml"
-    scenario.write_text(content)
+    scenario.write_bytes(content if isinstance(content, bytes) else content.encode())
     out = run("evaluate", "--config", scenario, "--episodes", 1, "--out", tmp_path / "o")
     assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert "usage:" in out.stderr
-    import re
+    assert "usage:" in out.stderr and str(scenario) in out.stderr
     assert re.search(message, out.stderr), out.stderr
+    assert not (tmp_path / "o").exists()  # refused before any work
 
 
 @pytest.mark.parametrize("args,message", [
@@ -96,6 +123,14 @@ def test_bad_scenarios_exit_2_with_a_clear_message(tmp_path, content, message):
     (["evaluate", "--discount", "1.5"], "must be in"),
     (["evaluate", "--config", "/nonexistent.toml"], "cannot read scenario"),
     (["evaluate", "--episodes", "many"], "invalid int value"),
+    (["evaluate", "--seed", "-1"], "--seed -1 must be >= 0"),
+    (["evaluate", "--workers", "0"], "--workers 0 must be >= 1"),
+    (["evaluate", "--policies", "mtp", "--horizon", "0"], "policy 'mtp': .*horizon=0 is invalid"),
+    (["evaluate", "--policies", "fcfs", "--horizon", "0"], "--horizon 0 must be >= 1"),
+    (["evaluate", "--tables", "0"], "RestaurantConfig.n_tables=0 is invalid"),
+    (["evaluate", "--policies", "fcfs,,fcfs"], "has an empty name"),
+    (["evaluate", "--policies", "fcfs,"], "has an empty name"),
+    (["evaluate", "--policies", "fcfs,greedy,fcfs"], "names fcfs more than once"),
     (["fly"], "invalid choice"),
     (["render", "--out", "x.gif"], "required"),
     ([], "required"),
@@ -103,7 +138,77 @@ def test_bad_scenarios_exit_2_with_a_clear_message(tmp_path, content, message):
 def test_bad_command_lines_exit_2_without_a_traceback(tmp_path, args, message):
     out = run(*args, "--out", tmp_path / "o") if args and args[0] == "evaluate" else run(*args)
     assert out.returncode == 2, (out.stdout, out.stderr)
-    assert message in out.stderr and "Traceback" not in out.stderr
+    assert re.search(message, out.stderr) and "Traceback" not in out.stderr, out.stderr
+    assert not (tmp_path / "o").exists()  # refused before any work
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--fps", "0"], "--fps 0 must be >= 1"),
+    (["--fps", "-2"], "--fps -2 must be >= 1"),
+    (["--seed", "-1"], "--seed -1 must be >= 0"),
+    (["--policy", "mtp", "--horizon", "0"], "policy 'mtp': .*horizon=0 is invalid"),
+    (["--policy", "oracle"], "unknown policy 'oracle'"),
+])
+def test_bad_render_arguments_exit_2_before_the_episode(tmp_path, args, message):
+    out = run("render", "--policy", "fcfs", "--tables", 2, *args, "--out", tmp_path / "ep.gif")
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert re.search(message, out.stderr) and "usage:" in out.stderr and "Traceback" not in out.stderr, out.stderr
+    assert not (tmp_path / "ep.gif").exists()
+
+
+def test_render_refuses_an_output_that_is_not_a_gif(tmp_path):
+    out = run("render", "--policy", "fcfs", "--tables", 2, "--out", tmp_path / "ep.txt")
+    assert out.returncode == 2 and "must end in .gif" in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "ep.txt").exists()
+
+
+def test_a_bad_render_leaves_an_existing_gif_untouched(tmp_path):
+    gif = tmp_path / "good.gif"
+    assert run("render", "--policy", "fcfs", "--tables", 2, "--out", gif).returncode == 0
+    before = gif.read_bytes()
+    out = run("render", "--policy", "fcfs", "--tables", 2, "--seed", 3, "--fps", 0, "--out", gif)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert gif.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["good.gif"]
+
+
+def test_evaluate_refuses_an_out_that_is_an_existing_file(tmp_path):
+    target = tmp_path / "results"
+    target.write_text("mine")
+    out = run("evaluate", "--tables", 2, "--episodes", 2, "--policies", "fcfs", "--out", target)
+    assert out.returncode == 2 and "usage:" in out.stderr and "Traceback" not in out.stderr
+    assert f"{target} is an existing file" in out.stderr and target.read_text() == "mine"
+
+
+def test_evaluate_refuses_an_out_it_cannot_create(tmp_path):
+    parent = tmp_path / "read-only"
+    parent.mkdir()
+    parent.chmod(0o500)
+    try:
+        if os.access(parent, os.W_OK):
+            pytest.skip("running as root: permissions are not enforced")
+        out = run("evaluate", "--tables", 2, "--episodes", 2, "--policies", "fcfs", "--out", parent / "sub")
+    finally:
+        parent.chmod(0o700)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert f"cannot write to output folder {parent / 'sub'}" in out.stderr
+
+
+def test_evaluate_refuses_an_out_inside_a_file(tmp_path):
+    (tmp_path / "file").write_text("mine")
+    out = run("evaluate", "--tables", 2, "--episodes", 2, "--policies", "fcfs", "--out", tmp_path / "file" / "sub")
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert f"cannot write to output folder {tmp_path / 'file' / 'sub'}" in out.stderr
+
+
+def test_workers_beyond_the_usable_cores_are_capped_with_a_note(tmp_path):
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    if cores >= 1000:
+        pytest.skip("a machine with 1000 cores")
+    out = run("evaluate", "--tables", 2, "--episodes", 2, "--policies", "fcfs", "--workers", 1000, "--quiet",
+              "--out", tmp_path / "o")
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.strip() == f"restaurant-marl: --workers 1000 capped at {cores}, the usable cores"
+    assert len(rows(tmp_path / "o" / "episodes.csv")) == 2
 
 
 def test_render_writes_a_gif(tmp_path):
@@ -115,8 +220,62 @@ def test_render_writes_a_gif(tmp_path):
 
 
 def test_a_missing_optional_extra_is_named_not_a_traceback(tmp_path, monkeypatch, capsys):
-    import policies.cli as cli
+    import policies.lab.cli as cli
     monkeypatch.setitem(sys.modules, "PIL", None)  # as if Pillow were not installed
     code = cli.main(["render", "--policy", "fcfs", "--tables", "1", "--out", str(tmp_path / "x.gif")])
     err = capsys.readouterr().err
     assert code == 1 and "pip install" in err and "Traceback" not in err
+
+
+def _strict_json(text):
+    def refuse(constant):
+        raise ValueError(f"{constant} is not JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_one_episode_writes_strict_json_with_null_ci_and_a_schema(tmp_path):
+    out = run("evaluate", "--tables", 2, "--episodes", 1, "--policies", "fcfs,greedy", "--quiet",
+              "--out", tmp_path)
+    assert out.returncode == 0, out.stderr
+    report = _strict_json((tmp_path / "results.json").read_text())
+    assert report["policies"]["fcfs"]["discounted_return"]["ci95"] == [None, None]
+    assert report["paired_differences"]["greedy - fcfs"]["ci95"] == [None, None]
+    schema = report["schema"]
+    assert schema["version"] == 1 and "null" in schema["policies"] and "null" in schema["paired_differences"]
+    assert set(report) - {"schema"} <= set(schema)  # every field group is described
+
+
+def test_a_run_without_trace_removes_the_earlier_trace_but_not_the_users_files(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    (tmp_path / "trace.csv.bak").write_text("mine too")
+    args = ["evaluate", "--tables", 2, "--episodes", 2, "--policies", "fcfs", "--quiet", "--out", tmp_path]
+    assert run(*args, "--trace").returncode == 0 and (tmp_path / "trace.csv").exists()
+    out = run(*args)
+    assert out.returncode == 0, out.stderr
+    visible = sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith("."))
+    assert visible == ["comparison.png", "episodes.csv", "notes.txt", "results.json", "trace.csv.bak"]
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_a_failed_evaluation_leaves_the_earlier_files_intact(tmp_path, monkeypatch, capsys):
+    import policies.lab.cli as cli
+    args = ["evaluate", "--tables", "2", "--episodes", "2", "--policies", "fcfs", "--quiet", "--out", str(tmp_path)]
+    assert cli.main(args + ["--trace"]) == 0
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+
+    def broken_plot(path, summary):
+        path.write_bytes(b"half a png")
+        raise RuntimeError("the plot failed")
+    monkeypatch.setattr(cli.report, "plot", broken_plot)
+    with pytest.raises(RuntimeError, match="the plot failed"):
+        cli.main(args[:-2] + ["--seed", "7", "--out", str(tmp_path)])  # other seeds, no trace
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # no temp file left either
+
+
+def test_a_second_run_into_a_folder_in_use_is_refused(tmp_path):
+    from policies.lab.outputs import OutputLock
+    with OutputLock(tmp_path):  # as if another run were writing there
+        out = run("evaluate", "--tables", 2, "--episodes", 2, "--policies", "fcfs", "--out", tmp_path)
+    assert out.returncode == 2 and "usage:" in out.stderr and "Traceback" not in out.stderr
+    assert f"another restaurant-marl run is writing to {tmp_path}" in out.stderr
+    assert not (tmp_path / "results.json").exists()

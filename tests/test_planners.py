@@ -243,19 +243,21 @@ def test_mtp_bounds_are_admissible(cfg):
         for h in (2, 3, 4):
             search = GainSearch(planner, belief, target=h, depth=h)
             nodes = [(0, belief.robot, {})]
-            first = search._first_bounds(0, belief.robot, {})
+            first = search.bounds.first_bounds(0, belief.robot, {})
             for a in planner.model.legal_actions(belief):
                 if first(a) is None:  # does not fit in h ticks
                     continue
-                _, _, delta, d, children = search._move(0, belief.robot, {}, a)
-                nodes += [(d, robot, explicit) for _, robot, explicit in children]
-                q = delta + planner.discount ** d * sum(p * search.gain(d, r, ex) for p, r, ex in children)
+                move = search.move(0, belief.robot, {}, a)
+                nodes += [(move.ticks, c.robot, c.touched) for c in move.children]
+                q = move.delta + planner.discount ** move.ticks * sum(
+                    c.p * search.gain(move.ticks, c.robot, c.touched) for c in move.children)
                 assert first(a) >= q - 1e-9 * max(1.0, abs(q))  # the bound an action enters with
-            for t, robot, explicit in nodes:
-                exact = search.gain(t, robot, explicit)
+                assert move.bound >= q - 1e-9 * max(1.0, abs(q))  # the quick bound of the move
+            for t, robot, touched in nodes:
+                exact = search.gain(t, robot, touched)
                 tolerance = 1e-9 * max(1.0, abs(exact))
-                assert search.gain_bound(t, robot, explicit) >= exact - tolerance
-                assert search.quick_bound(t, robot, explicit) >= exact - tolerance
+                assert search.bounds.gain_bound(t, robot, touched) >= exact - tolerance
+                assert search.bounds.quick_bound(t, robot, touched) >= exact - tolerance
                 checked += exact > 0
     assert checked > 20  # the bounds were tested where there is something to gain
 
@@ -275,7 +277,7 @@ def test_mtp_node_above_its_floor_is_exact_and_below_it_is_bounded(cfg):
         for offset in (5.0, 1.0, 1e-6, -1e-6, -1.0, 0.5, -5.0, -math.inf):
             floor = exact + offset
             for search in (shared, GainSearch(planner, belief, target=4, depth=4)):
-                value, known = search._gain_above(0, belief.robot, {}, floor)
+                value, known = search.gain_above(0, belief.robot, {}, floor)
                 if known:
                     assert value == pytest.approx(exact, rel=1e-12, abs=1e-12)
                 else:

@@ -2,7 +2,7 @@
 
 import pytest
 
-from policies.evaluate import evaluate, paired_difference
+from policies.lab.evaluate import evaluate, paired_difference
 from restaurant_marl import RestaurantConfig
 
 

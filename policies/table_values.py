@@ -1,26 +1,27 @@
-"""Memoized single-table quantities the planners share: outcomes, NOOP values, relaxed values.
+"""One table's values, memoized, for every planner: outcomes, NOOP values W, relaxed values U.
 
 Everything here is one table at a time (B2: tables are independent given the robot's actions),
 keyed on the table's exact belief, so a search over many tables pays for each table once, and
-a planner that keeps it pays again only for what changed since its last decision.
+a planner that keeps it pays again only for what changed since its last decision. These are the
+leaf values of the searches: W is the value of a real plan (leave the table alone), U an
+admissible optimistic value (a robot dedicated to the table).
 """
 
 from __future__ import annotations
 
 import math
 
-from restaurant_marl import BeliefModel, Kind, TableBelief, TableOutcome, Tick
+from restaurant_marl import BeliefModel, BeliefState, Kind, TableBelief, TableOutcome, Tick
 from restaurant_marl.belief import expected_reward
 from restaurant_marl.codes import tick_of
+from restaurant_marl.rewards import discounted, max_serve_reward
 
-from .base import discounted
-
-__all__ = ["TableSearch", "LOCAL_KINDS"]
+__all__ = ["TableValues", "LOCAL_KINDS"]
 
 LOCAL_KINDS = (Kind.SERVE, Kind.FOOD_NOT_READY, Kind.BE_BACK, Kind.ASK)
 
 
-class TableSearch:
+class TableValues:
     """Per-table memo tables for one model and discount.
 
     Every entry is a pure function of its key (an exact belief, a tick, a horizon, the robot's
@@ -32,7 +33,7 @@ class TableSearch:
         self.model = model
         self.table_model = model.table_model
         self.discount = discount
-        self.max_tick_reward = 5.0 * (model.config.sat_max + 1)  # SERVE at sat' = 0 (M11)
+        self.max_tick_reward = max_serve_reward(model.config.sat_max)
         self._outcomes: dict = {}
         self._noop: dict = {}
         self._relaxed: dict = {}
@@ -111,7 +112,7 @@ class TableSearch:
         """``U[m]``, m = 0 .. R: the best value of this table alone over R = ``ticks`` ticks with a
         robot that spends at most m ticks on it (GOTO's ticks and each local action; NOOP and
         leaving are free), may leave at no cost and come back from any origin ``options`` =
-        ((duration, distance), ...), its first arrival no sooner than ``wait`` ticks from now (no
+        ((duration, travel reward), ...), its first arrival no sooner than ``wait`` ticks from now (no
         route beats the direct trip, M6). ``U[m]`` bounds the table's contribution under every
         joint plan that spends at most m ticks on it (see docs/planners.md)."""
         if ticks <= 0:
@@ -134,9 +135,9 @@ class TableSearch:
                 if v > best[m]:
                     best[m] = v
         elif not tb.empty:
-            for d, dist in options:
+            for d, travel in options:
                 if wait <= d <= ticks:
-                    self._continue(best, self.outcome(tb, Tick.TRAVEL, d, -dist / 3.0), True, ticks, options, 0, d)
+                    self._continue(best, self.outcome(tb, Tick.TRAVEL, d, travel), True, ticks, options, 0, d)
         found = self._relaxed[key] = tuple(best)
         return found
 
@@ -151,9 +152,9 @@ class TableSearch:
                     best = max(best, self._tick_reward(tb, tick))
             best = max(best, self.relaxed_values(tb, False, 1, options)[1])
         elif not tb.empty:
-            for d, dist in options:
+            for d, travel in options:
                 if wait <= d <= 1:
-                    best = max(best, self._tick_reward(tb, Tick.TRAVEL) - dist / 3.0)
+                    best = max(best, self._tick_reward(tb, Tick.TRAVEL) + travel)
         return noop, best
 
     def _tick_reward(self, tb: TableBelief, tick: Tick) -> float:
@@ -184,3 +185,8 @@ class TableSearch:
             v = now + g * later[m - cost if m - cost < left else left]
             if v > best[m]:
                 best[m] = v
+
+    def leave_alone(self, belief: BeliefState, ticks: int | float) -> float:
+        """The value of leaving every table alone for ``ticks`` ticks: the sum of their W (B2, M7).
+        A real plan's value, so a lower bound on the optimum from ``belief``."""
+        return sum(self.noop_value(tb, ticks) for tb in belief.tables)

@@ -1,29 +1,34 @@
-"""The evaluation harness: paired-seed episodes of several policies, their statistics and outputs.
+"""The evaluation harness: paired-seed episodes of several policies and their statistics.
 
 Episode k runs with seed ``seed + k`` for every policy (common random numbers), so policies are
-compared on the same customers' luck. Tasks go through any executor with ``map`` (a process
-pool by default); results are sorted by (policy, seed), so ``workers=1`` and ``workers=W`` give
-the same rows. Policies act through ``Policy.act`` on the robot's observation, as in the envs.
+compared on the same customers' luck. Tasks are generated lazily and go through an executor in
+a bounded window (at most ``2 * workers`` submitted ahead), so a million episodes never sit in
+memory as tasks; results come back in task order (policy as named, then seed), so
+``workers=1`` and ``workers=W`` give the same rows. Policies act through ``Policy.act`` on the
+robot's observation, as in the envs.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor
+from collections import deque
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
 import policies
 from restaurant_marl import Coordinator, RestaurantConfig, Request, action_name
+from restaurant_marl.rewards import discounted
 from restaurant_marl.spaces import robot_observation
 from restaurant_marl.table import REQUEST
 
 from .stats import summary
 
-__all__ = ["EpisodeResult", "Task", "run_episode", "run_tasks", "evaluate", "aggregate", "paired_difference"]
+__all__ = ["EpisodeResult", "Task", "episode_tasks", "run_episode", "iter_results", "run_tasks", "evaluate",
+           "aggregate", "paired_difference"]
 
 
 @dataclass(frozen=True)
@@ -38,8 +43,10 @@ class Task:
     trace: bool = False
 
 
-@dataclass
+@dataclass(slots=True)
 class EpisodeResult:
+    """One episode's outcome, compact: a long run keeps one of these per episode."""
+
     policy: str
     seed: int
     discounted_return: float
@@ -47,20 +54,21 @@ class EpisodeResult:
     ticks: int
     decisions: int
     terminated: bool
-    leave_satisfaction: list[int]
+    leave_satisfaction: tuple[int, ...]
     waiting_penalty: float
-    decision_seconds: list[float] = field(repr=False)
+    decision_seconds: np.ndarray = field(repr=False, compare=False)  # float32, one per decision
     trace: list[dict] = field(default_factory=list, repr=False)
 
     def row(self) -> dict[str, Any]:
         """The episodes.csv row; timing columns last (they are measurements, not results)."""
         sats = self.leave_satisfaction
+        secs = self.decision_seconds
         return {"policy": self.policy, "seed": self.seed, "discounted_return": self.discounted_return,
                 "return": self.episode_return, "ticks": self.ticks, "decisions": self.decisions,
                 "terminated": self.terminated, "parties_left": len(sats),
                 "mean_leave_satisfaction": (sum(sats) / len(sats)) if sats else math.nan,
                 "waiting_penalty": self.waiting_penalty,
-                "mean_decision_seconds": float(np.mean(self.decision_seconds)) if self.decision_seconds else 0.0}
+                "mean_decision_seconds": float(np.mean(secs, dtype=np.float64)) if secs.size else 0.0}
 
 
 def run_episode(task: Task) -> EpisodeResult:
@@ -80,7 +88,7 @@ def run_episode(task: Task) -> EpisodeResult:
         tick0 = coord.tick
         before = [table[REQUEST] for table in coord.observations()]
         result = coord.step(action)
-        disc += sum(g ** (tick0 + k) * r for k, r in enumerate(result.tick_rewards))
+        disc += discounted(result.tick_rewards, g, tick0)
         total += result.reward
         penalty += result.waiting_penalty
         after = coord.observations()
@@ -90,7 +98,7 @@ def run_episode(task: Task) -> EpisodeResult:
         if task.trace:
             trace.append(_trace_row(coord, tick0, action, result))
     return EpisodeResult(task.policy, task.seed, disc, total, coord.tick, len(seconds), coord.terminated,
-                         leave, penalty, seconds, trace)
+                         tuple(leave), penalty, np.asarray(seconds, dtype=np.float32), trace)
 
 
 def _trace_row(coord: Coordinator, tick0: int, action: int, result) -> dict[str, Any]:
@@ -103,18 +111,51 @@ def _trace_row(coord: Coordinator, tick0: int, action: int, result) -> dict[str,
     return row
 
 
-def run_tasks(tasks: list[Task], workers: int = 1, executor: Executor | None = None,
-              progress: Callable[[Iterable], Iterable] | None = None) -> list[EpisodeResult]:
-    """Run every task; with ``workers > 1`` in a process pool (or the given ``executor``)."""
-    wrap = progress or (lambda it: it)
+def episode_tasks(config: RestaurantConfig, names: Iterable[str], episodes: int, seed: int = 0,
+                  discount: float = 0.95, params: dict[str, dict[str, Any]] | None = None,
+                  trace: bool = False) -> Iterator[Task]:
+    """The tasks of a paired evaluation, one at a time: policy by policy, seeds ascending."""
+    params = params or {}
+    for name in names:
+        frozen = tuple(sorted(params.get(name, {}).items()))
+        for k in range(episodes):
+            yield Task(config, name, frozen, seed + k, discount, trace)
+
+
+def _windowed(executor: Executor, tasks: Iterable[Task], window: int) -> Iterator[EpisodeResult]:
+    """Results in task order, with at most ``window`` tasks submitted and not yet yielded."""
+    pending: deque[Future] = deque()
+    try:
+        for task in tasks:
+            pending.append(executor.submit(run_episode, task))
+            if len(pending) >= window:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+    finally:  # abandoned (an error, an interrupt): do not start what is still queued
+        for future in pending:
+            future.cancel()
+
+
+def iter_results(tasks: Iterable[Task], workers: int = 1,
+                 executor: Executor | None = None) -> Iterator[EpisodeResult]:
+    """Run tasks as they are drawn, yielding results in task order; with ``workers > 1`` in a
+    process pool (or the given ``executor``), ``2 * workers`` tasks in flight at most."""
+    window = 2 * max(1, workers)
     if executor is not None:
-        results = list(wrap(executor.map(run_episode, tasks)))
+        yield from _windowed(executor, tasks, window)
     elif workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = list(wrap(pool.map(run_episode, tasks, chunksize=1)))
+            yield from _windowed(pool, tasks, window)
     else:
-        results = [run_episode(t) for t in wrap(tasks)]
-    return sorted(results, key=lambda r: (r.policy, r.seed))
+        yield from map(run_episode, tasks)
+
+
+def run_tasks(tasks: Iterable[Task], workers: int = 1, executor: Executor | None = None,
+              progress: Callable[[Iterable], Iterable] | None = None) -> list[EpisodeResult]:
+    """Every task's result, in task order; ``progress`` wraps the stream of results (a bar)."""
+    wrap = progress or (lambda it: it)
+    return list(wrap(iter_results(tasks, workers, executor)))
 
 
 def aggregate(results: list[EpisodeResult]) -> dict[str, Any]:
@@ -122,7 +163,7 @@ def aggregate(results: list[EpisodeResult]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name in dict.fromkeys(r.policy for r in results):
         rs = [r for r in results if r.policy == name]
-        secs = np.concatenate([r.decision_seconds for r in rs]) if rs else np.zeros(0)
+        secs = np.concatenate([r.decision_seconds for r in rs]).astype(np.float64)
         sats = [s for r in rs for s in r.leave_satisfaction]
         out[name] = {
             "episodes": len(rs),
@@ -131,13 +172,19 @@ def aggregate(results: list[EpisodeResult]) -> dict[str, Any]:
             "ticks": summary([r.ticks for r in rs]),
             "decisions": summary([r.decisions for r in rs]),
             "terminated_fraction": sum(r.terminated for r in rs) / len(rs),
-            "decision_seconds": {"mean": float(secs.mean()), "p50": float(np.percentile(secs, 50)),
-                                 "p95": float(np.percentile(secs, 95)), "max": float(secs.max())},
+            "decision_seconds": _seconds_summary(secs),
             "mean_leave_satisfaction": (sum(sats) / len(sats)) if sats else None,
             "parties_left": len(sats),
             "total_waiting_penalty": sum(r.waiting_penalty for r in rs),
         }
     return out
+
+
+def _seconds_summary(secs: np.ndarray) -> dict[str, float]:
+    if not secs.size:  # episodes without a decision (max_ticks reached at once): nothing measured
+        return {"mean": math.nan, "p50": math.nan, "p95": math.nan, "max": math.nan}
+    return {"mean": float(secs.mean()), "p50": float(np.percentile(secs, 50)),
+            "p95": float(np.percentile(secs, 95)), "max": float(secs.max())}
 
 
 def paired_difference(results: list[EpisodeResult], a: str, b: str) -> dict[str, Any]:
@@ -150,9 +197,6 @@ def paired_difference(results: list[EpisodeResult], a: str, b: str) -> dict[str,
 def evaluate(config: RestaurantConfig, names: list[str], episodes: int, seed: int = 0, discount: float = 0.95,
              params: dict[str, dict[str, Any]] | None = None, workers: int = 1, trace: bool = False,
              executor: Executor | None = None, progress=None) -> list[EpisodeResult]:
-    """Every policy on episodes ``seed .. seed + episodes - 1`` (paired seeds)."""
-    params = params or {}
-    tasks = [Task(config, name, tuple(sorted(params.get(name, {}).items())), seed + k, discount, trace)
-             for name in names for k in range(episodes)]
+    """Every policy on episodes ``seed .. seed + episodes - 1`` (paired seeds), in that order."""
+    tasks = episode_tasks(config, names, episodes, seed, discount, params, trace)
     return run_tasks(tasks, workers, executor, progress)
-

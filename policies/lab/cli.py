@@ -1,0 +1,289 @@
+"""The ``restaurant-marl`` command: ``evaluate``, ``render``, ``policies``.
+
+    restaurant-marl evaluate [--tables N] [--config scenario.toml] [--policies a,b,c] [--episodes E]
+                             [--seed S] [--horizon H] [--discount G] [--workers W] [--out DIR]
+                             [--trace] [--quiet]
+    restaurant-marl render --policy P [--seed S] [--tables N] [--config scenario.toml] [--horizon H]
+                           [--fps F] --out episode.gif
+    restaurant-marl policies [--tables N] [--config scenario.toml]
+
+Every argument is checked, and every policy built once, before any episode runs: a bad command
+line, scenario or output path prints the usage and a message naming it, exit status 2, never a
+traceback. Outputs are renamed into place only when complete, under a lock on the output folder,
+and an evaluation's folder holds only that run's files (:mod:`policies.lab.outputs`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import policies
+from restaurant_marl import RestaurantConfig
+
+from . import evaluate as ev
+from . import report
+from .outputs import OutputError, OutputLock, prepare_output_dir, remove_stale, write_all
+from .scenario import ScenarioError, load_config
+
+DEFAULT_POLICIES = "fcfs,greedy,mtp"
+EVALUATE_OUTPUTS = ("results.json", "episodes.csv", "trace.csv", "comparison.png")
+MAX_GIF_FPS = 100  # GIF frame delays are whole hundredths of a second
+
+
+class UsageError(Exception):
+    """A bad command line or scenario: reported with the usage, exit status 2."""
+
+
+@dataclass(frozen=True)
+class EvaluateRun:
+    """A checked ``evaluate`` command line: everything the run needs."""
+
+    config: RestaurantConfig
+    names: list[str]
+    params: dict[str, dict[str, Any]]
+    episodes: int
+    seed: int
+    discount: float
+    workers: int
+    out: Path
+    trace: bool
+    quiet: bool
+
+
+@dataclass(frozen=True)
+class RenderRun:
+    """A checked ``render`` command line."""
+
+    config: RestaurantConfig
+    policy: str
+    params: dict[str, Any]
+    seed: int
+    fps: int
+    out: Path
+
+
+# -- the command line -------------------------------------------------------------------------
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="restaurant-marl", description="Evaluate and watch robot-waiter policies.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    e = sub.add_parser("evaluate", help="compare policies on paired seeds; write results.json, "
+                                         "episodes.csv and comparison.png")
+    e.set_defaults(command_parser=e)  # a usage error prints this command's usage
+    _config_args(e)
+    e.add_argument("--policies", default=DEFAULT_POLICIES, help=f"comma-separated names (default {DEFAULT_POLICIES})")
+    e.add_argument("--episodes", type=int, default=100, help="episodes per policy (default 100)")
+    e.add_argument("--seed", type=int, default=0, help="episode k uses seed S + k for every policy (default 0)")
+    e.add_argument("--horizon", type=int, default=None, help="planners' horizon in ticks (default: each planner's own)")
+    e.add_argument("--discount", type=float, default=0.95, help="per-tick discount for returns and planners (0.95)")
+    e.add_argument("--workers", type=int, default=1,
+                   help="processes (default 1, at most the usable cores); results are identical")
+    e.add_argument("--out", default="results", help="output folder (default ./results); files of earlier "
+                                                     "runs that this run does not write are removed")
+    e.add_argument("--trace", action="store_true", help="also write trace.csv, one row per decision")
+    e.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    r = sub.add_parser("render", help="draw one episode of a policy as a GIF")
+    r.set_defaults(command_parser=r)
+    _config_args(r)
+    r.add_argument("--policy", required=True, help="policy name (see `restaurant-marl policies`)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--horizon", type=int, default=None)
+    r.add_argument("--fps", type=int, default=4, help=f"frames per second, 1 .. {MAX_GIF_FPS} (default 4)")
+    r.add_argument("--out", required=True, help="the GIF to write, e.g. episode.gif")
+    p = sub.add_parser("policies", help="list the policies and their parameters (defaults for the given config)")
+    p.set_defaults(command_parser=p)
+    _config_args(p)
+    return parser
+
+
+def _config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tables", type=int, default=None, help="number of tables (default 3, or the scenario's)")
+    p.add_argument("--config", default=None, help="a TOML scenario of RestaurantConfig fields")
+
+
+# -- checks: every one before any work --------------------------------------------------------
+def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
+    _at_least("--episodes", args.episodes, 1)
+    _at_least("--seed", args.seed, 0)
+    _at_least("--workers", args.workers, 1)
+    if not 0 < args.discount <= 1:
+        raise UsageError(f"--discount {args.discount} must be in (0, 1]")
+    config = _config(args)
+    names = _policy_names(args.policies)
+    params = {name: _built(name, config, args.horizon, args.discount) for name in names}
+    _horizon(args.horizon)
+    return EvaluateRun(config, names, params, args.episodes, args.seed, args.discount, _capped(args.workers),
+                       Path(args.out), args.trace, args.quiet)
+
+
+def _validated_render(args: argparse.Namespace) -> RenderRun:
+    _at_least("--seed", args.seed, 0)
+    _at_least("--fps", args.fps, 1)
+    if args.fps > MAX_GIF_FPS:
+        raise UsageError(f"--fps {args.fps} must be at most {MAX_GIF_FPS} (GIF delays are hundredths of a second)")
+    out = Path(args.out)
+    if out.suffix.lower() != ".gif":
+        raise UsageError(f"--out {out} must end in .gif (render writes a GIF)")
+    if out.is_dir():
+        raise UsageError(f"--out {out} is a folder; give the GIF's file name")
+    config = _config(args)
+    params = _built(args.policy, config, args.horizon, 0.95)
+    _horizon(args.horizon)
+    return RenderRun(config, args.policy, params, args.seed, args.fps, out)
+
+
+def _at_least(flag: str, value: int, minimum: int) -> None:
+    if value < minimum:
+        raise UsageError(f"{flag} {value} must be >= {minimum}")
+
+
+def _horizon(horizon: int | None) -> None:
+    """``--horizon`` is refused when < 1 even if no named policy takes it (the planners' own
+    checks, run first by :func:`_built`, give the fuller message when one does)."""
+    if horizon is not None:
+        _at_least("--horizon", horizon, 1)
+
+
+def _config(args: argparse.Namespace) -> RestaurantConfig:
+    try:
+        return load_config(args.config, args.tables)
+    except ScenarioError as err:
+        raise UsageError(str(err)) from None
+
+
+def _policy_names(text: str) -> list[str]:
+    """The ``--policies`` names, each once: an empty name or a repeat is a typo, not a request."""
+    names = [n.strip() for n in text.split(",")]
+    if not any(names):
+        raise UsageError("--policies needs at least one name")
+    if "" in names:
+        raise UsageError(f"--policies {text!r} has an empty name (two commas, or one at an end)")
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise UsageError(f"--policies {text!r} names {', '.join(repeated)} more than once")
+    return names
+
+
+def _built(name: str, config: RestaurantConfig, horizon: int | None, discount: float) -> dict[str, Any]:
+    """The parameters ``name`` takes from the command line, after building it once with them:
+    a name or a value the library refuses stops the run before its first episode."""
+    accepted = policies.available(config).get(name, {"parameters": {}})["parameters"]
+    params = {key: value for key, value in (("discount", discount), ("horizon", horizon))
+              if key in accepted and value is not None}
+    try:
+        policies.make(name, config, **params)
+    except (ValueError, TypeError) as err:
+        raise UsageError(f"policy {name!r}: {err}" if name in policies.REGISTRY else str(err)) from None
+    return params
+
+
+def _usable_cores() -> int:
+    """The cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS, Windows
+        return os.cpu_count() or 1
+
+
+def _capped(workers: int) -> int:
+    cores = _usable_cores()
+    if workers <= cores:
+        return workers
+    print(f"restaurant-marl: --workers {workers} capped at {cores}, the usable cores", file=sys.stderr)
+    return cores
+
+
+# -- the commands ----------------------------------------------------------------------------
+def _progress(total: int, quiet: bool):
+    if quiet or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+    return lambda it: tqdm(it, total=total, desc="episodes", unit="ep", file=sys.stderr)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    run = _validated_evaluate(args)
+    folder = prepare_output_dir(run.out)
+    with OutputLock(folder):
+        results = ev.evaluate(run.config, run.names, run.episodes, run.seed, run.discount, run.params, run.workers,
+                              run.trace, progress=_progress(len(run.names) * run.episodes, run.quiet))
+        content = report.make_report(run.config, run.episodes, run.seed, run.discount, run.params, results, run.names)
+        written = write_all(folder, _writers(content, results, run.trace))
+        remove_stale(folder, EVALUATE_OUTPUTS, written)
+    if not run.quiet:
+        print(report.format_table(content["policies"], content["paired_differences"], run.discount))
+        print(f"wrote {', '.join(str(folder / name) for name in written)}")
+    return 0
+
+
+def _writers(content: dict[str, Any], results: list[ev.EpisodeResult],
+             trace: bool) -> dict[str, Callable[[Path], None]]:
+    """Each output file of an evaluation and how to write it, in the order they are reported."""
+    writers = {"results.json": lambda path: path.write_text(report.results_json(content), encoding="utf-8"),
+               "episodes.csv": lambda path: report.write_csv(path, [r.row() for r in results]),
+               "comparison.png": lambda path: report.plot(path, content["policies"])}
+    if trace:
+        writers["trace.csv"] = lambda path: report.write_csv(
+            path, [dict(policy=r.policy, seed=r.seed, **row) for r in results for row in r.trace])
+    return writers
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    import gymnasium
+
+    import restaurant_marl
+
+    run = _validated_render(args)
+    prepare_output_dir(run.out.parent)
+    policy = policies.make(run.policy, run.config, **run.params)
+    env = gymnasium.make(restaurant_marl.ENV_ID, config=run.config, render_mode="rgb_array")
+    obs, info = env.reset(seed=run.seed)
+    policy.reset(seed=run.seed)
+    frames, done = [env.render()], False
+    while not done:
+        obs, _, term, trunc, info = env.step(policy.act(obs, info))
+        frames.append(env.render())
+        done = term or trunc
+    restaurant_marl.save_gif(frames, str(run.out), fps=run.fps)  # atomic: an earlier GIF survives a failure
+    print(f"wrote {run.out}: {len(frames)} frames, {info['tick']} ticks")
+    return 0
+
+
+def cmd_policies(args: argparse.Namespace) -> int:
+    config = _config(args)
+    source = f"scenario {args.config}" if args.config else "the default config"
+    print(f"defaults for {config.n_tables} tables ({source}); a planner's default horizon depends on the "
+          f"config (--tables, --config)")
+    for name, entry in policies.available(config).items():
+        params = ", ".join(f"{k}={v!r}" for k, v in entry["parameters"].items())
+        print(f"{name:<14} {entry['description']}\n{'':<14} parameters: {params or '-'}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    commands = {"evaluate": cmd_evaluate, "render": cmd_render, "policies": cmd_policies}
+    try:
+        return commands[args.command](args)
+    except (UsageError, OutputError) as err:  # OutputError: --out unusable or in use, found before the work
+        args.command_parser.print_usage(sys.stderr)
+        print(f"restaurant-marl: error: {err}", file=sys.stderr)
+        return 2
+    except ImportError as err:  # an optional extra is missing: say which
+        print(f"restaurant-marl: error: {err}", file=sys.stderr)
+        return 1
+    except OSError as err:  # the disk filled, a file vanished: earlier outputs are intact
+        print(f"restaurant-marl: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
