@@ -177,28 +177,27 @@ class Coordinator:
         """One tick of every table (M8-M11), then arrivals (M14): the tick's total reward and its
         waiting penalties (the only negative tick rewards: SERVE earns >= 5, a lift +1, and the
         travel cost is added by ``step``)."""
-        model, rng, total, penalty = self.table_model, self._rng, 0.0, 0.0
+        transition, sample, rng = self.table_model.transition, self.table_model.sample_sat, self._rng
+        beliefs, sats, total, penalty = self._beliefs, self._sat, 0.0, 0.0
         for i, tick in enumerate(ticks):
-            b = self._beliefs[i]
-            tr = model.transition(b.obs, tick)
-            sat = self._sat[i]
-            sat2 = model.sample_sat(sat, tr, rng)
+            b = beliefs[i]
+            tr = transition(b.obs, tick)
+            sat = sats[i]
+            sats[i] = sat2 = sample(sat, tr, rng)
             r = tr.reward(sat, sat2)
             table_rewards[i] += r
             total += r
             if r < 0.0:
                 penalty += r
-            self._sat[i] = sat2
-            self._beliefs[i] = propagate(b, tr)
+            beliefs[i] = propagate(b, tr)
         if self.config.arrival_prob > 0.0:
             self._arrivals()
         return total, penalty
 
     def _arrivals(self) -> None:
-        for i, b in enumerate(self._beliefs):
-            if self.table_model.sample_arrival(b.obs, self._rng):
-                self._sat[i] = self.table_model.sample_initial_sat(self._rng)
-                self._beliefs[i] = self._new_belief
+        for i, sat in self.table_model.sample_arrivals([b.obs for b in self._beliefs], self._rng):
+            self._sat[i] = sat
+            self._beliefs[i] = self._new_belief
 
     def _ask(self, i: int) -> None:
         """Read table ``i``'s sat (M13) and correct the belief by Bayes (B1)."""

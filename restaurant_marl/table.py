@@ -254,10 +254,14 @@ class TableModel:
         """The chance that a new party (M3) sits at this table at the end of a tick (M14)."""
         return self.config.arrival_prob if obs[REQUEST] == Request.EMPTY else 0.0
 
-    def sample_arrival(self, obs: Obs, rng: np.random.Generator) -> bool:
-        """Whether a new party sits down at the end of this tick (one draw, only when it can)."""
-        p = self.arrival_probability(obs)
-        return p > 0.0 and rng.random() < p
+    def sample_arrivals(self, observations: list[Obs], rng: np.random.Generator) -> list[tuple[int, int]]:
+        """``(table, sat)`` of every new party that sits down at the end of this tick (M14, M3):
+        per empty table in index order, one draw, then the party's sat when it comes."""
+        p, empty = self.config.arrival_prob, Request.EMPTY
+        if p == 0.0:
+            return []
+        return [(i, self.sample_initial_sat(rng)) for i, obs in enumerate(observations)
+                if obs[REQUEST] == empty and rng.random() < p]
 
     # -- M13 ---------------------------------------------------------------------------
     def _reading_table(self) -> tuple[tuple[tuple[int, float], ...], ...]:
