@@ -39,7 +39,11 @@ def load_policies_at(rev: str, into: Path):
         tar.extractall(into, filter="data")
     (into / "policies").rename(into / "policies_at_rev")
     sys.path.insert(0, str(into))
-    return importlib.import_module("policies_at_rev")
+    try:
+        return importlib.import_module("policies_at_rev")
+    except ImportError as err:
+        raise SystemExit(f"revision {rev}'s policies cannot run on this checkout's restaurant_marl ({err}); "
+                         "compare against a revision whose policies use the same restaurant_marl API") from None
 
 
 def episode(old, cfg: RestaurantConfig, horizon: int, decisions: int, seed: int) -> list:

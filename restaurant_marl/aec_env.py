@@ -82,7 +82,7 @@ class raw_env(RenderMixin, AECEnv):
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         super().__init__()
         self.config = make_config(config, **config_fields)
-        self.render_mode = check_render_mode(render_mode)
+        self.render_mode = check_render_mode(render_mode, self.config)
         self.include_belief = include_belief
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)

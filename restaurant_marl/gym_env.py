@@ -53,7 +53,7 @@ class RobotEnv(RenderMixin, gymnasium.Env):
     def __init__(self, render_mode: str | None = None, include_belief: bool = False, obs_mode: str = "dict",
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         self.config = make_config(config, **config_fields)
-        check_render_mode(render_mode)
+        check_render_mode(render_mode, self.config)
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode={obs_mode!r} is invalid: allowed one of {OBS_MODES}")
         self.render_mode, self.include_belief, self.obs_mode = render_mode, include_belief, obs_mode

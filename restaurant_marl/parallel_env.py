@@ -28,7 +28,7 @@ class parallel_env(RenderMixin, ParallelEnv):
     def __init__(self, render_mode: str | None = None, include_belief: bool = False,
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         self.config = make_config(config, **config_fields)
-        self.render_mode = check_render_mode(render_mode)
+        self.render_mode = check_render_mode(render_mode, self.config)
         self.include_belief = include_belief
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)

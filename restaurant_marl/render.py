@@ -11,6 +11,7 @@ from typing import Iterable
 
 import numpy as np
 
+from .config import RestaurantConfig
 from .coordinator import Coordinator
 from .files import atomic_path
 from .codes import Request
@@ -19,6 +20,7 @@ from .table import COOK, FOOD, REQUEST, WATER
 __all__ = ["RENDER_MODES", "Renderer", "RenderMixin", "check_render_mode", "ansi_frame", "rgb_frame", "save_gif"]
 
 RENDER_MODES = ("ansi", "rgb_array", "human")
+MAX_RENDER_SIDE = 200  # cells per side a frame draws: 8 px each in rgb_array, a character in ansi
 _TABLE_CHARS = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 
 # 3 x 5 glyphs, rows top to bottom, for the digits and the few letters the frame uses
@@ -163,9 +165,14 @@ class Renderer:
             self._pygame = None
 
 
-def check_render_mode(mode: str | None) -> str | None:
+def check_render_mode(mode: str | None, config: RestaurantConfig | None = None) -> str | None:
+    """``mode`` if an env may render in it; every mode draws every cell of the grid, so a
+    grid wider or taller than ``MAX_RENDER_SIDE`` cells is refused for rendering."""
     if mode is not None and mode not in RENDER_MODES:
         raise ValueError(f"render_mode={mode!r} is invalid: allowed None or one of {RENDER_MODES}")
+    if mode is not None and config is not None and max(config.grid) > MAX_RENDER_SIDE:
+        raise ValueError(f"render_mode={mode!r} is invalid for grid={config.grid}: rendering draws every cell, "
+                         f"allowed grids of at most {MAX_RENDER_SIDE} x {MAX_RENDER_SIDE} (or render_mode=None)")
     return mode
 
 

@@ -125,6 +125,6 @@ def test_M13_ask_outcomes_are_readings_with_bayes_posteriors():
 def test_M14_belief_model_branches_on_arrivals():
     cfg = RestaurantConfig(n_tables=1, table_positions=((1, 0),), arrival_prob=0.25)
     bm = BeliefModel(cfg)
-    out = bm.table_outcome(bm.table_model and bm.new_party()._replace(obs=(3, 3, 2, 8, 0, 4, 0, 0)),
+    out = bm.table_outcome(bm.new_party()._replace(obs=(3, 3, 2, 8, 0, 4, 0, 0)),
                            Tick.SERVE, 1)
     assert [(p, b.obs) for p, _, b in out.branches] == [(0.75, (0,) * 8), (0.25, NEW_PARTY)]

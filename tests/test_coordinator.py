@@ -198,7 +198,8 @@ def test_M15_raise_names_action_reason_and_legal_actions_and_leaves_state(defaul
         c.step(99)
     with pytest.raises(IllegalActionError, match="not an int"):
         c.step("serve")
-    assert isinstance(IllegalActionError("x"), ValueError)
+    with pytest.raises(ValueError, match="illegal action"):  # M15: a ValueError, for callers that catch those
+        c.step(True)
     assert (c.tick, c.robot_position, c.table_states().tolist(), c.belief_state()) == before
 
 
@@ -272,10 +273,29 @@ def test_E2_same_config_and_seed_same_trajectory(cfg):
     assert play(cfg, 9) != play(cfg, 10)
 
 
-def test_E2_reset_with_seed_replays_and_reset_without_carries_on(default_config):
-    c = Coordinator(default_config, seed=0)
-    first = [c.step(NOOP).reward for _ in range(12)]
+def seeded_episode(c: Coordinator) -> list:
+    """A whole episode of a fixed rule (the lowest legal action but NOOP): the seed alone decides
+    the initial sats (M3), every M8 rise, ASK reading (M13) and arrival (M14)."""
+    trace = []
+    while not c.done:
+        legal = np.flatnonzero(c.action_mask())
+        r = c.step(int(legal[1]) if len(legal) > 1 else NOOP)
+        trace.append((r.reward, r.reading, c.table_states().tolist()))
+    return trace
+
+
+def test_E2_reset_with_seed_replays_and_reset_without_carries_on():
+    cfg = RestaurantConfig(enable_ask=True, arrival_prob=0.05, initial_satisfaction=(0, 0, 0.2, 0.3, 0.3, 0.2),
+                           max_ticks=120)
+    c = Coordinator(cfg, seed=0)
+    first = seeded_episode(c)
+    c.reset()  # no seed: the generator carries on into a new episode
+    carried = seeded_episode(c)
     c.reset(seed=0)
-    assert [c.step(NOOP).reward for _ in range(12)] == first
-    c.reset()
-    assert c.tick == 0
+    assert seeded_episode(c) == first
+    c.reset(seed=1)
+    assert seeded_episode(c) != first
+    again = Coordinator(cfg, seed=0)
+    seeded_episode(again)
+    again.reset()
+    assert seeded_episode(again) == carried != first

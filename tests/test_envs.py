@@ -12,6 +12,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, ren
 
 import restaurant_marl
 from restaurant_marl import ENV_ID, IllegalActionError, Kind, encode_action, save_gif
+from restaurant_marl.robot import goto_duration
 
 CONFIGS = {"default": {}, "one-table": {"n_tables": 1}, "ask": {"enable_ask": True},
            "arrivals": {"arrival_prob": 0.1}}
@@ -206,12 +207,15 @@ def test_robot_observation_layout():
 def test_M15_refused_action_changes_nothing_in_aec_parallel_and_gym():
     aec = restaurant_marl.env()
     aec.reset(seed=0)
-    before = (aec.unwrapped.coordinator.belief_state(), dict(aec.unwrapped._cumulative_rewards))
+    def snapshot():
+        obs, reward, term, trunc, info = aec.last()
+        return (aec.unwrapped.coordinator.belief_state(), obs["observation"].tolist(), reward, dict(aec.rewards))
+    before = snapshot()
     with pytest.raises(IllegalActionError, match="SERVE"):
         aec.step(encode_action(aec.unwrapped.config, Kind.SERVE, 0))
     with pytest.raises(IllegalActionError):
         aec.step(1000)
-    assert (aec.unwrapped.coordinator.belief_state(), dict(aec.unwrapped._cumulative_rewards)) == before
+    assert snapshot() == before
     assert aec.agent_selection == "robot"
 
     par = restaurant_marl.parallel_env()
@@ -295,3 +299,19 @@ def test_example_random_play_runs_end_to_end():
     out = subprocess.run([sys.executable, "examples/random_play.py", "--episodes", "1", "--tables", "2"],
                          capture_output=True, text=True, check=True, cwd=str(__import__("pathlib").Path(__file__).parents[1]))
     assert "every agent done" in out.stdout and ("terminated" in out.stdout or "truncated" in out.stdout)
+
+
+def test_a_huge_grid_steps_in_every_adapter_and_refuses_only_rendering():
+    """V1: a config costs what its tables use; drawing every cell of a 10^10-cell floor is refused."""
+    big = {"grid": (100_000, 100_000), "n_tables": 3}
+    env = restaurant_marl.env(**big)
+    env.reset(seed=0)
+    env.step(1)  # GOTO(0): a trip across the floor (M6)
+    cfg = env.unwrapped.config
+    assert env.unwrapped.coordinator.tick == goto_duration(cfg, cfg.robot_start, cfg.table_positions[0]) == 2
+    obs, info = gymnasium.make(ENV_ID, **big).reset(seed=0)
+    assert obs["observation"].dtype == np.int32
+    for make in (restaurant_marl.env, restaurant_marl.parallel_env,
+                 lambda **kw: gymnasium.make(ENV_ID, **kw)):
+        with pytest.raises(ValueError, match=r"render_mode='ansi' is invalid for grid=\(100000, 100000\).*at most 200"):
+            make(render_mode="ansi", **big)

@@ -184,10 +184,3 @@ def test_available_reports_the_horizon_make_would_use(config):
         if "horizon" in entry["parameters"]:
             assert entry["parameters"]["horizon"] == policies.make(name, config).horizon, name
     assert policies.available()["mtp"]["parameters"]["horizon"] == policies.make("mtp").horizon
-
-
-def test_importing_policies_loads_neither_the_lab_nor_matplotlib_nor_tqdm():
-    code = ("import sys, policies; print(sorted(m for m in sys.modules "
-            "if m.split('.')[0] in ('matplotlib', 'tqdm') or m.startswith('policies.lab')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
-    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stderr

@@ -8,7 +8,7 @@ import pytest
 
 import policies
 import restaurant_marl
-from restaurant_marl import NOOP, BeliefModel, Coordinator, RestaurantConfig, TableBelief
+from restaurant_marl import NOOP, BeliefModel, Coordinator, RestaurantConfig
 from policies.base import MAX_HORIZON
 
 PLANNERS = ["exhaustive", "mtp", "mtp-adaptive"]
@@ -199,4 +199,3 @@ def test_noop_fallback_when_nothing_finished_is_leave_alone():
     result = planner.plan(b)
     assert result.timed_out and result.action == NOOP and result.q_values == {}
     assert result.value == pytest.approx(planner.tables.leave_alone(b, 3))
-    assert isinstance(b.tables[0], TableBelief)

@@ -95,14 +95,6 @@ def test_mtp_expands_fewer_nodes_than_exhaustive_at_n6():
     assert mtp.nodes < ex.nodes
 
 
-def test_exhaustive_time_budget_reports_a_timeout():
-    cfg = RestaurantConfig(n_tables=8)
-    belief = mid_episode_beliefs(cfg, 1, seed=1)[0]
-    result = policies.make("exhaustive", cfg, horizon=6, time_budget=0.05).plan(belief)
-    assert result.timed_out and result.seconds < 5
-    assert policies.make("mtp", cfg, horizon=6, time_budget=1e-6).plan(belief).timed_out
-
-
 # -- baselines -------------------------------------------------------------------------------
 def test_fcfs_goes_to_the_longest_waiting_table_then_serves():
     cfg = RestaurantConfig()

@@ -211,3 +211,25 @@ def test_M14_tick_distribution_includes_arrivals():
     model = TableModel(RestaurantConfig(arrival_prob=0.25))
     outcomes = model.tick_distribution((4,) + obs(request=8, hand=0), Tick.SERVE)
     assert [(p, s) for p, s, _ in outcomes] == [(0.75, (4,) + EMPTY), (0.25, (5,) + NEW_PARTY)]
+
+
+# -- the named codes ----------------------------------------------------------------------
+def test_M9_requests_are_named_in_serve_order(model):
+    from restaurant_marl import Request
+    assert [r.name for r in Request] == ["EMPTY", "WANT_MENU", "READY_TO_ORDER", "WANT_FOOD", "WANT_DRINKS",
+                                         "WANT_BILL", "CASH_READY", "CASH_COLLECTED", "NEEDS_CLEANING"]
+    seen, o = [Request.WANT_MENU], NEW_PARTY
+    ready = {Request.WANT_FOOD: dict(cook=2), Request.WANT_BILL: dict(food=3, water=3)}
+    while o[3] != Request.EMPTY:
+        extra = ready.get(o[3], {})
+        o = model.transition(obs(**{**dict(zip(("food", "water", "cook", "request", "hand", "ts", "tr", "tq"), o)),
+                                    **extra}), Tick.SERVE).next_obs
+        seen.append(Request(o[3]))
+    assert seen == [*Request][1:] + [Request.EMPTY]
+
+
+def test_M4_tick_of_maps_kinds_to_ticks_by_name():
+    from restaurant_marl import Kind
+    from restaurant_marl.codes import tick_of
+    assert tick_of(None) == Tick.NOOP and tick_of(Kind.GOTO) == Tick.TRAVEL
+    assert all(tick_of(k).name == k.name for k in Kind if k != Kind.GOTO)
