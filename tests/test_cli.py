@@ -78,24 +78,19 @@ def test_workers_two_give_the_same_rows_as_one(tmp_path):
     assert strip(rows(tmp_path / "one" / "episodes.csv")) == strip(rows(tmp_path / "two" / "episodes.csv"))
 
 
-def test_scenario_file_fields_are_used(tmp_path):
+@pytest.mark.parametrize("content,expected", [
+    ('n_tables = 2\nenable_ask = true\ntable_positions = [[1, 1], [4, 4]]\nmax_ticks = 40\n',
+     {"n_tables": 2, "enable_ask": True, "table_positions": [[1, 1], [4, 4]], "max_ticks": 40}),
+    ("[restaurant]\nn_tables = 2\nmax_ticks = 30\n", {"n_tables": 2, "max_ticks": 30}),
+], ids=["top-level", "restaurant-table"])
+def test_scenario_file_fields_are_used(tmp_path, content, expected):
     scenario = tmp_path / "small.toml"
-    scenario.write_text('n_tables = 2\nenable_ask = true\ntable_positions = [[1, 1], [4, 4]]\nmax_ticks = 40\n')
-    out = run("evaluate", "--config", scenario, "--episodes", 1, "--policies", "fcfs", "--out", tmp_path / "o",
-              "--quiet")
-    assert out.returncode == 0, out.stderr
-    report = json.loads((tmp_path / "o" / "results.json").read_text())
-    assert report["config"]["enable_ask"] is True and report["config"]["table_positions"] == [[1, 1], [4, 4]]
-
-
-def test_a_scenario_with_only_a_restaurant_table_is_used(tmp_path):
-    scenario = tmp_path / "table.toml"
-    scenario.write_text("[restaurant]\nn_tables = 2\nmax_ticks = 30\n")
+    scenario.write_text(content)
     out = run("evaluate", "--config", scenario, "--episodes", 1, "--policies", "fcfs", "--out", tmp_path / "o",
               "--quiet")
     assert out.returncode == 0, out.stderr
     config = json.loads((tmp_path / "o" / "results.json").read_text())["config"]
-    assert config["n_tables"] == 2 and config["max_ticks"] == 30
+    assert {key: config[key] for key in expected} == expected
 
 
 @pytest.mark.parametrize("content,message", [
