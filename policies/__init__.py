@@ -53,7 +53,7 @@ def _parameters(cls: type[Policy], config: RestaurantConfig) -> dict[str, Any]:
 
 def make(name: str, config: RestaurantConfig | None = None, **kwargs: Any) -> Policy:
     """Build a policy by name; unknown names and parameters are refused with what is valid."""
-    if name not in REGISTRY:
+    if not isinstance(name, str) or name not in REGISTRY:
         raise ValueError(f"unknown policy {name!r}; available: {', '.join(REGISTRY)}")
     cls = REGISTRY[name]
     config = config if config is not None else RestaurantConfig()

@@ -48,6 +48,10 @@ class AdaptiveMTPPlanner(MTPPlanner):
         if self._infinite and not (self.discount < 1.0 and config.arrival_prob == 0.0):
             fail(self.name, "horizon", None, "an int with discount = 1 or arrivals (None, infinite, needs "
                  "discount < 1 and arrival_prob = 0)")
+        if self._infinite and (math.log(config.n_tables) + config.log_largest_tick_reward()
+                               - math.log1p(-self.discount) > math.log(1e300)):
+            fail(self.name, "horizon", None, f"an int here (None, infinite: the discounted sum of rewards up to "
+                 f"exp({config.log_largest_tick_reward():.0f}) per tick at discount {self.discount} overflows a float)")
         self.max_depth = super()._check_horizon(max_depth, "max_depth")
         self.rollout = self.rollout and config.arrival_prob == 0.0
         self._fcfs = FCFSPolicy(config)
@@ -69,7 +73,7 @@ class AdaptiveMTPPlanner(MTPPlanner):
         deadline = self._deadline(start)
         tables = self.tables
         result, nodes, depth = None, 0, 1
-        rollouts = self._rollouts(belief, target, tables) if self.rollout and target > 1 else {}
+        rollouts = self._rollouts(belief, target, tables, deadline) if self.rollout and target > 1 else {}
         while depth <= min(self.max_depth, target):
             try:
                 lower, upper, n = self._bounds(belief, target, depth, tables, deadline)
@@ -83,24 +87,35 @@ class AdaptiveMTPPlanner(MTPPlanner):
             nodes += n
             action = best_action(lower)
             others = [u for a, u in upper.items() if a != action]
+            low, high = self._bracket(lower[action], max(upper.values()), tables.magnitude(belief, target))
             result = PlanResult(action, lower[action], lower, nodes, time.perf_counter() - start,
-                                lower=lower[action], upper=max(upper.values()), depth=depth, q_upper=upper)
+                                lower=low, upper=high, depth=depth, q_upper=upper)
             exact = depth >= target
             if exact or all(lower[action] >= u + tie_tolerance(u) for u in others):
                 break
             depth += 1
         if result is None:  # not even depth 1 fitted in the budget: the best rollout, or leave everyone alone
-            bounds = GainBounds(self.config, tables, self.layout, belief, target, self.relax_cap)
-            upper = tables.leave_alone(belief, target) + bounds.reward_bound(0, {}, target)
+            try:
+                bounds = GainBounds(self.config, tables, self.layout, belief, target, self.relax_cap)
+                upper = tables.leave_alone(belief, target) + bounds.reward_bound(0, {}, target)
+            except PlannerTimeout:
+                upper = math.inf
             return self._timed_out(belief, target, rollouts, nodes, start, upper)
         timed_out = time.perf_counter() > deadline
         return result._replace(seconds=time.perf_counter() - start, timed_out=timed_out)
 
-    def _rollouts(self, belief, target, tables) -> dict[int, float]:
-        """Each first action followed by FCFS: its exact value, a lower bound on its Q-value."""
-        choose = self._fcfs.act_belief
-        return {a: rollout_value(self.model, choose, belief, target, self.discount, tables, first=a)
-                for a in self.model.legal_actions(belief) if self.model.duration(belief, a) <= target}
+    def _rollouts(self, belief, target, tables, deadline) -> dict[int, float]:
+        """Each first action followed by FCFS: its exact value, a lower bound on its Q-value;
+        those finished by the deadline."""
+        choose, values = self._fcfs.act_belief, {}
+        try:
+            for a in self.model.legal_actions(belief):
+                if self.model.duration(belief, a) <= target:
+                    values[a] = rollout_value(self.model, choose, belief, target, self.discount, tables, first=a,
+                                              deadline=deadline)
+        except PlannerTimeout:
+            pass
+        return values
 
     def _bounds(self, belief, target, depth, tables, deadline):
         """Per first action: lower bounds (plan ``depth`` ticks, then NOOP) and upper bounds."""

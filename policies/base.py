@@ -10,7 +10,9 @@ validates what it is given like the constructors do.
 from __future__ import annotations
 
 import math
+import sys
 import time
+import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -21,12 +23,18 @@ from restaurant_marl.rewards import discounted
 from restaurant_marl.tracker import BeliefTracker
 from restaurant_marl.validate import check_int, check_real, fail, is_real
 
+from .budget import PlannerTimeout
 from .table_values import TableValues
 
-__all__ = ["Policy", "Planner", "PlanResult", "PlannerTimeout", "best_action", "tie_tolerance", "discounted",
-           "MAX_HORIZON"]
+__all__ = ["Policy", "Planner", "PlanResult", "PlannerTimeout", "PrecisionWarning", "best_action", "tie_tolerance",
+           "discounted", "MAX_HORIZON"]
 
 MAX_HORIZON = 100  # ticks an exact search may branch over: it recurses once per decision
+ROUNDING = 64 * sys.float_info.epsilon  # relative rounding of a value summed from many terms, with room
+
+
+class PrecisionWarning(RuntimeWarning):
+    """A plan's value carries more floating-point error than the tie tolerance: its bracket says how much."""
 
 
 class PlanResult(NamedTuple):
@@ -102,6 +110,10 @@ class Policy:
     def act(self, observation: Any, info: dict | None = None) -> int:
         """The robot's action for an observation from ``env.last()`` or ``gymnasium`` ``step``."""
         vector = self._robot_vector(observation)
+        if self._last_action is None and not self.tracker.is_start(vector):
+            raise ValueError(f"{self.name}: a policy starts from an episode's first observation, and this is not "
+                             "one: call policy.reset() right after env.reset() and act from there (plan() "
+                             "takes any belief)")
         if self._last_action is not None:
             try:
                 self.tracker.update_from_vector(self._last_action, vector)
@@ -118,6 +130,9 @@ class Policy:
     def _robot_vector(self, observation: Any) -> np.ndarray:
         """The robot's observation vector (M12) out of a Dict or a flat observation."""
         cfg = self.config
+        if isinstance(observation, dict) and "observation" not in observation:
+            raise ValueError(f"{self.name}: a Dict observation holds the robot's vector under 'observation'; "
+                             f"got keys {sorted(observation)}")
         vector = np.asarray(observation["observation"] if isinstance(observation, dict) else observation)
         size = robot_obs_length(cfg)
         sizes = (size,) if isinstance(observation, dict) else (size, size + cfg.n_tables * (cfg.sat_max + 1))
@@ -131,10 +146,6 @@ class Policy:
         raise NotImplementedError
 
 
-class PlannerTimeout(Exception):
-    """Raised inside a search when its time budget runs out."""
-
-
 class Planner(Policy):
     """A policy that plans over ``horizon`` ticks with ``discount`` per tick (M7).
 
@@ -144,7 +155,7 @@ class Planner(Policy):
     """
 
     default_horizon = 3
-    max_unbudgeted_horizon = 24
+    max_unbudgeted_horizon = 16
 
     def __init__(self, config: RestaurantConfig, horizon: int | None = None, discount: float = 0.95,
                  time_budget: float | None = None, seed: int | None = None) -> None:
@@ -176,7 +187,12 @@ class Planner(Policy):
         belief = self.model.check_belief(belief)
         h = self.target if horizon is None else self._check_horizon(horizon)
         self.tables.trim()
-        return self._plan(belief, h, time.perf_counter())
+        start = time.perf_counter()
+        self.tables.deadline = self._deadline(start)  # long single-table sums stop at it too
+        try:
+            return self._plan(belief, h, start)
+        finally:
+            self.tables.deadline = math.inf
 
     @property
     def target(self) -> int | float:
@@ -189,6 +205,20 @@ class Planner(Policy):
     def act_belief(self, belief: BeliefState) -> int:
         return self.plan(belief).action
 
+    def _bracket(self, lower: float, upper: float, magnitude: float) -> tuple[float, float]:
+        """``(lower, upper)`` widened by the rounding of values computed from terms of total size
+        ``magnitude``, when that rounding exceeds the tie tolerance (huge penalties beside small
+        gains: the decomposition subtracts numbers far larger than its result); warns once."""
+        error = ROUNDING * magnitude
+        if error <= tie_tolerance(lower):
+            return lower, upper
+        if not getattr(self, "_warned_precision", False):
+            self._warned_precision = True
+            warnings.warn(f"{self.name}: values near {lower:.3g} are computed from terms of size {magnitude:.3g}; "
+                          f"their rounding (about {error:.3g}) exceeds the tie tolerance, so plans are optimal "
+                          "only within the bracket [lower, upper] they report", PrecisionWarning, stacklevel=3)
+        return lower - error, upper + error
+
     def _deadline(self, start: float) -> float:
         return math.inf if self.time_budget is None else start + self.time_budget
 
@@ -196,8 +226,12 @@ class Planner(Policy):
                    start: float, upper: float = math.inf) -> PlanResult:
         """The answer when the budget ran out: the best first action whose exact value is known, or
         NOOP with the value of leaving every table alone, whichever is higher (both values of
-        real plans, so lower bounds on the optimum)."""
-        alone = self.tables.leave_alone(belief, horizon)
+        real plans, so lower bounds on the optimum). When not even that value fits in the budget (a
+        target of many ticks), NOOP with value ``-inf``: a bound, still never NaN."""
+        try:
+            alone = self.tables.leave_alone(belief, horizon)
+        except PlannerTimeout:
+            alone = -math.inf
         action = best_action(exact) if exact else NOOP
         value = exact[action] if exact else alone
         if alone > value and NOOP not in exact:

@@ -22,7 +22,7 @@ class ExhaustivePlanner(Planner):
 
     name = "exhaustive"
     default_horizon = 3
-    max_unbudgeted_horizon = 12
+    max_unbudgeted_horizon = 8
 
     def _plan(self, belief: BeliefState, horizon: int, start: float) -> PlanResult:
         self._deadline_at = self._deadline(start)

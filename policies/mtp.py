@@ -152,7 +152,10 @@ class GainSearch:
                 heapq.heappush(heap, (-move.bound, action, move))
                 continue
             scale = self.discount ** move.ticks
-            value, known = self._successors(tick + move.ticks, move, (cut - move.delta) / scale)
+            if scale > 0.0:
+                value, known = self._successors(tick + move.ticks, move, (cut - move.delta) / scale)
+            else:  # the discount underflowed: nothing after this action counts
+                value, known = 0.0, True
             q = move.delta + scale * value
             if known:
                 exact[action] = q
@@ -224,7 +227,8 @@ class GainSearch:
             for (i, _), (q, _, b) in zip(outcomes, combo):
                 p *= q
                 child[i] = b
-            children.append(Child(p, new_robot, child))
+            if p > 0.0:  # an underflowing branch has no weight to carry
+                children.append(Child(p, new_robot, child))
         if tick + ticks >= self.depth and self.leaf == "noop":
             return Move(delta, [0.0] * len(children), delta, ticks, children)
         scale = self.discount ** ticks
@@ -268,13 +272,14 @@ class MTPPlanner(Planner):
     def _plan(self, belief: BeliefState, horizon: int, start: float) -> PlanResult:
         search = GainSearch(self, belief, target=horizon, depth=horizon, deadline=self._deadline(start),
                             tables=self.tables)
-        base = search.leave_alone()
         try:
+            base = search.leave_alone()
             gains = search.root_q()
         except PlannerTimeout:
-            exact = {a: base + g for a, g in search.root_exact.items()}
+            exact = {a: base + g for a, g in search.root_exact.items()}  # root_exact is empty until base is known
             return self._timed_out(belief, horizon, exact, search.nodes, start)
         q = {a: base + v for a, v in gains.items()}
         action = best_action(q)
+        lower, upper = self._bracket(q[action], q[action], self.tables.magnitude(belief, horizon))
         return PlanResult(action, q[action], q, search.nodes, time.perf_counter() - start,
-                          lower=q[action], upper=q[action], depth=horizon)
+                          lower=lower, upper=upper, depth=horizon)

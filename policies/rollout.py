@@ -9,6 +9,7 @@ from restaurant_marl import NOOP, BeliefModel, BeliefState
 
 from restaurant_marl.rewards import discounted
 
+from .budget import PlannerTimeout, expired
 from .table_values import TableValues
 
 __all__ = ["rollout_value"]
@@ -16,7 +17,7 @@ __all__ = ["rollout_value"]
 
 def rollout_value(model: BeliefModel, choose: Callable[[BeliefState], int], belief: BeliefState,
                   ticks: int | float, discount: float, tables: TableValues, first: int | None = None,
-                  max_decisions: int = 2000) -> float:
+                  max_decisions: int = 2000, deadline: float = math.inf) -> float:
     """E[sum_t discount**t r_t] over ``ticks`` ticks of ``first`` then ``choose`` (M7), on the belief.
 
     Branches on every outcome (readings, arrivals), so it is exact; single-outcome stretches run
@@ -27,6 +28,8 @@ def rollout_value(model: BeliefModel, choose: Callable[[BeliefState], int], beli
     for _ in range(max_decisions):
         if ticks <= 0:
             return total
+        if expired(deadline):
+            raise PlannerTimeout
         if ticks == math.inf and all(tb.empty for tb in belief.tables) and model.config.arrival_prob == 0:
             return total
         step = model.step(belief, choose(belief) if action is None else action)
@@ -38,6 +41,6 @@ def rollout_value(model: BeliefModel, choose: Callable[[BeliefState], int], beli
         action = None
         if len(step.outcomes) > 1:
             return total + weight * sum(p * rollout_value(model, choose, b, ticks, discount, tables, None,
-                                                          max_decisions) for p, _, b in step.outcomes)
+                                                          max_decisions, deadline) for p, _, b in step.outcomes)
         belief = step.outcomes[0][2]
     return total + weight * sum(tables.noop_value(tb, ticks) for tb in belief.tables)

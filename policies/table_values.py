@@ -16,6 +16,8 @@ from restaurant_marl.belief import expected_reward
 from restaurant_marl.codes import tick_of
 from restaurant_marl.rewards import discounted, max_serve_reward
 
+from .budget import PlannerTimeout, expired
+
 __all__ = ["TableValues", "LOCAL_KINDS"]
 
 LOCAL_KINDS = (Kind.SERVE, Kind.FOOD_NOT_READY, Kind.BE_BACK, Kind.ASK)
@@ -34,6 +36,7 @@ class TableValues:
         self.table_model = model.table_model
         self.discount = discount
         self.max_tick_reward = max_serve_reward(model.config.sat_max)
+        self.deadline = math.inf  # a planner's, while it plans: the long NOOP sums stop at it
         self._outcomes: dict = {}
         self._noop: dict = {}
         self._relaxed: dict = {}
@@ -86,6 +89,8 @@ class TableValues:
         frontier = {tb: 1.0}
         total, weight, k = 0.0, 1.0, 0
         while k < ticks and frontier:
+            if k % 64 == 0 and expired(self.deadline):
+                raise PlannerTimeout
             nxt: dict[TableBelief, float] = {}
             expected = 0.0
             for b, p in frontier.items():
@@ -185,6 +190,10 @@ class TableValues:
             v = now + g * later[m - cost if m - cost < left else left]
             if v > best[m]:
                 best[m] = v
+
+    def magnitude(self, belief: BeliefState, ticks: int | float) -> float:
+        """``sum_i |W_i|``: the size of the terms a gain over leaving the tables alone is taken from."""
+        return sum(abs(self.noop_value(tb, ticks)) for tb in belief.tables)
 
     def leave_alone(self, belief: BeliefState, ticks: int | float) -> float:
         """The value of leaving every table alone for ``ticks`` ticks: the sum of their W (B2, M7).

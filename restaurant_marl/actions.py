@@ -99,9 +99,6 @@ def illegal_reason(config: RestaurantConfig, robot, observations, action,
 
 def raise_illegal(config: RestaurantConfig, action, reason: str, mask: np.ndarray) -> None:
     """Raise the M15 error: the action, the reason and the legal actions."""
-    try:
-        name = action_name(config, int(action))
-    except (TypeError, ValueError):
-        name = repr(action)
+    name = action_name(config, action) if is_int(action) and 0 <= action < config.n_actions else repr(action)
     legal = ", ".join(f"{a}={action_name(config, a)}" for a in np.flatnonzero(mask))
     raise IllegalActionError(f"illegal action {name}: {reason}. Legal actions: {legal}")

@@ -65,6 +65,7 @@ from .config import RestaurantConfig, make_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
 from .spaces import robot_observation, table_observation
+from .validate import check_flag
 
 __all__ = ["env", "raw_env"]
 
@@ -83,7 +84,7 @@ class raw_env(RenderMixin, AECEnv):
         super().__init__()
         self.config = make_config(config, **config_fields)
         self.render_mode = check_render_mode(render_mode, self.config)
-        self.include_belief = include_belief
+        self.include_belief = check_flag("raw_env", "include_belief", include_belief)
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
         self._index = {a: i - 1 for i, a in enumerate(self.possible_agents)}

@@ -18,7 +18,7 @@ import numpy as np
 
 from .actions import action_mask, decode_action
 from .codes import Kind, Request, Tick, tick_of
-from .config import RestaurantConfig
+from .config import RestaurantConfig, check_config
 from .robot import goto_duration, goto_reward
 from .table import NEW_PARTY, REQUEST, TableModel, Transition
 from .validate import is_int, is_real
@@ -114,7 +114,7 @@ class BeliefModel:
     """The agent POMDP on beliefs: what the planners search, no simulator involved."""
 
     def __init__(self, config: RestaurantConfig, table_model: TableModel | None = None) -> None:
-        self.config = config
+        self.config = check_config("BeliefModel", config)
         self.table_model = table_model or TableModel(config)
         self._new_party = TableBelief(NEW_PARTY, config.initial_sat_distribution)
         self._arrivals_on = config.arrival_prob > 0.0
@@ -204,7 +204,8 @@ class BeliefModel:
         branches = []
         for p, b in frontier:
             for z, pz in reading_distribution(model, b.sat):
-                branches.append((p * pz, z, TableBelief(b.obs, posterior(model, b.sat, z))))
+                if p * pz > 0.0:  # an underflowing branch has no weight to carry
+                    branches.append((p * pz, z, TableBelief(b.obs, posterior(model, b.sat, z))))
         return TableOutcome(tuple(rewards), tuple(branches))
 
     def _arrivals(self, p: float, b: TableBelief) -> list[tuple[float, TableBelief]]:
@@ -214,7 +215,8 @@ class BeliefModel:
             return [(p, b)]
         if seat == 1.0:
             return [(p, self._new_party)]
-        return [(p * (1.0 - seat), b), (p * seat, self._new_party)]
+        stays = [(p * (1.0 - seat), b)]
+        return stays + [(p * seat, self._new_party)] if p * seat > 0.0 else stays
 
     def noop_outcome(self, tb: TableBelief, ticks: int) -> TableOutcome:
         return self.table_outcome(tb, Tick.NOOP, ticks)
@@ -222,6 +224,30 @@ class BeliefModel:
     # -- the joint belief --------------------------------------------------------------
     def step(self, belief: BeliefState, action: int) -> BeliefStep:
         """Step the joint belief by a legal ``action`` (M7, B2): expected tick rewards and successors."""
+        d, robot, per_table = self._per_table(belief, action)
+        tick_rewards = tuple(sum(o.rewards[k] for o in per_table) for k in range(d))
+        return BeliefStep(d, tick_rewards, tuple(_joint_branches(robot, per_table)))
+
+    def filter(self, belief: BeliefState, action: int, robot: Cell, observations, reading: int = -1) -> BeliefState:
+        """The successor of ``belief`` after ``action`` that explains what the robot observed: its
+        cell, every table's observed variables and the ASK reading (B1, M12, M13). Table by table
+        (B2), so it costs O(N) where the joint outcomes, with arrivals, number 2^N; ``ValueError``
+        when no successor explains the observation."""
+        _, after, per_table = self._per_table(belief, action)
+        if tuple(robot) != after:
+            raise ValueError(f"the robot observed itself at {tuple(robot)}, but action {action} leaves it at {after}")
+        tables = []
+        for i, (out, obs) in enumerate(zip(per_table, observations)):
+            want = reading if any(z >= 0 for _, z, _ in out.branches) else -1
+            match = next((b for _, z, b in out.branches if z == want and b.obs == tuple(obs)), None)
+            if match is None:
+                raise ValueError(f"table {i}'s observation {tuple(obs)} (reading {reading}) follows from none of "
+                                 f"its successors after action {action}")
+            tables.append(match)
+        return BeliefState(after, tuple(tables))
+
+    def _per_table(self, belief: BeliefState, action: int) -> tuple[int, Cell, list[TableOutcome]]:
+        """The action's duration, the robot's cell after it, and every table's outcome (M6, M7)."""
         cfg = self.config
         kind, target = decode_action(cfg, action)
         d = self.duration(belief, action)
@@ -232,9 +258,8 @@ class BeliefModel:
                 per_table.append(self.table_outcome(tb, tick_of(kind), d, bonus, ask=kind == Kind.ASK))
             else:
                 per_table.append(self.noop_outcome(tb, d))
-        tick_rewards = tuple(sum(o.rewards[k] for o in per_table) for k in range(d))
         robot = cfg.table_positions[target] if kind == Kind.GOTO else belief.robot
-        return BeliefStep(d, tick_rewards, tuple(_joint_branches(robot, per_table)))
+        return d, robot, per_table
 
 
 def _joint_branches(robot: Cell, per_table: list[TableOutcome]):
@@ -244,5 +269,6 @@ def _joint_branches(robot: Cell, per_table: list[TableOutcome]):
         for q, z, _ in combo:
             p *= q
             reading = z if z >= 0 else reading
-        yield p, reading, BeliefState(robot, tuple(b for _, _, b in combo))
+        if p > 0.0:  # a product that underflows has no weight to carry
+            yield p, reading, BeliefState(robot, tuple(b for _, _, b in combo))
 

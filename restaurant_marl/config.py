@@ -12,14 +12,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Mapping
 
-import numpy as np
 
 from .rewards import log_largest_penalty, max_serve_reward
-from .validate import check_flag, check_int, check_real, fail, is_int, is_real
+from .validate import check_choice, check_flag, check_int, check_real, fail, is_int, is_real, is_sized
 
-__all__ = ["RestaurantConfig", "spread_layout", "make_config", "INT32_MAX", "MAX_TABLES", "MAX_SAT"]
+__all__ = ["RestaurantConfig", "spread_layout", "make_config", "check_config", "INT32_MAX", "MAX_TABLES", "MAX_SAT"]
 
 Cell = tuple[int, int]
 
@@ -56,7 +55,7 @@ def _fail(name: str, value: Any, allowed: str) -> None:
 
 
 def _is_pair(value: Any) -> bool:
-    return isinstance(value, (tuple, list, np.ndarray)) and len(value) == 2
+    return is_sized(value) and len(value) == 2
 
 
 def _cell(name: str, value: Any, grid: Cell) -> Cell:
@@ -114,8 +113,7 @@ class RestaurantConfig:
         else:
             set_("time_max", check_int("RestaurantConfig", "time_max", self.time_max, 1, INT32_MAX,
                                        f"an int in [1, {INT32_MAX}] (default n_tables * sat_max)"))
-        if self.level_drop not in LEVEL_DROP_MODES:
-            _fail("level_drop", self.level_drop, f"one of {LEVEL_DROP_MODES}")
+        check_choice("RestaurantConfig", "level_drop", self.level_drop, LEVEL_DROP_MODES)
         if self.time_max == 1 and self.level_drop == "once":
             _fail("time_max", self.time_max, ">= 2 with level_drop='once' (with 1, food and water "
                   "would stop at 2 and no party could finish); or set level_drop='each'")
@@ -123,7 +121,7 @@ class RestaurantConfig:
         set_("p_up_very_unsatisfied", _probability("p_up_very_unsatisfied", self.p_up_very_unsatisfied))
         set_("p_up", _probability("p_up", self.p_up))
         bases = self.penalty_bases
-        if not (isinstance(bases, (tuple, list, np.ndarray)) and len(bases) >= 1
+        if not (is_sized(bases) and len(bases) >= 1
                 and all(is_real(b) and b > 0 for b in bases)):
             _fail("penalty_bases", bases, "one or more positive finite numbers (base k for sat' = k)")
         set_("penalty_bases", tuple(float(b) for b in bases))
@@ -137,8 +135,7 @@ class RestaurantConfig:
         else:
             set_("max_ticks", check_int("RestaurantConfig", "max_ticks", self.max_ticks, 1, 2**62,
                                         "an int in [1, 2**62] (default 12 * time_max)"))
-        if self.illegal_action not in ILLEGAL_ACTION_MODES:
-            _fail("illegal_action", self.illegal_action, f"one of {ILLEGAL_ACTION_MODES}")
+        check_choice("RestaurantConfig", "illegal_action", self.illegal_action, ILLEGAL_ACTION_MODES)
         set_("illegal_reward", check_real("RestaurantConfig", "illegal_reward", self.illegal_reward,
                                           allowed="a finite number"))
         self._check_rewards_are_finite()
@@ -147,7 +144,7 @@ class RestaurantConfig:
         """grid, robot_start, n_tables and table_positions (M1, M2)."""
         grid = self.grid
         if not (_is_pair(grid) and all(is_int(g) and 1 <= g <= INT32_MAX for g in grid)
-                and grid[0] * grid[1] >= 2):
+                and int(grid[0]) * int(grid[1]) >= 2):
             _fail("grid", grid, f"(width, height) of ints in [1, {INT32_MAX}] with at least 2 cells")
         grid = (int(grid[0]), int(grid[1]))
         set_("grid", grid)
@@ -162,7 +159,7 @@ class RestaurantConfig:
                 positions = spread_layout(self.n_tables, grid, self.robot_start)
         else:
             raw = self.table_positions
-            if isinstance(raw, str) or not isinstance(raw, (tuple, list, np.ndarray)) or len(raw) != self.n_tables:
+            if not is_sized(raw) or len(raw) != self.n_tables:
                 _fail("table_positions", raw, f"a sequence of n_tables = {self.n_tables} cells")
             positions = tuple(_cell("table_positions", c, grid) for c in raw)
             if len(set(positions)) != len(positions):
@@ -182,7 +179,7 @@ class RestaurantConfig:
             value = int(value)
             dist = tuple(1.0 if s == value else 0.0 for s in range(size))
         else:
-            ok = (isinstance(value, (tuple, list, np.ndarray)) and len(value) == size
+            ok = (is_sized(value) and len(value) == size
                   and all(is_real(p) and p >= 0 for p in value))
             if not ok or abs(math.fsum(float(p) for p in value) - 1.0) > 1e-9:
                 _fail("initial_satisfaction", value, allowed)
@@ -197,21 +194,25 @@ class RestaurantConfig:
         A decision sums ``n_tables`` tables over up to 3 ticks, an episode runs ``max_ticks`` ticks
         (plus a last GOTO's 2), so the bound is ``n_tables * (max_ticks + 2) * largest |tick reward|``.
         """
-        t_max = min(self.penalty_time_cap, self.time_max)
-        log_penalty = log_largest_penalty(self.penalty_bases, t_max)
+        log_penalty = log_largest_penalty(self.penalty_bases, min(self.penalty_time_cap, self.time_max))
         if log_penalty > _LOG_FLOAT_LIMIT - math.log(self.n_tables * 3):
             name = "penalty_time_cap" if self.penalty_time_cap > 10 else "penalty_bases"
             _fail(name, getattr(self, name),
                   f"penalties -(base ** min(penalty_time_cap, time_max)) that stay finite; here "
                   f"penalty_bases={self.penalty_bases}, penalty_time_cap={self.penalty_time_cap}, "
                   f"time_max={self.time_max} give exp({log_penalty:.0f})")
-        largest = max(log_penalty, math.log(max_serve_reward(self.sat_max)),
-                      math.log(self.dist_max / 3.0 + 1.0), math.log(abs(self.illegal_reward) + 1.0))
+        largest = self.log_largest_tick_reward()
         if math.log(self.n_tables) + math.log(self.max_ticks + 2) + largest > _LOG_FLOAT_LIMIT:
             _fail("max_ticks", self.max_ticks, "a length whose return n_tables * (max_ticks + 2) * "
                   f"largest tick reward (exp({largest:.0f})) stays finite; lower max_ticks or the penalties")
 
     # -- derived quantities ---------------------------------------------------------------
+    def log_largest_tick_reward(self) -> float:
+        """``log`` of a bound on any one table's ``|reward|`` in a tick (M11), or of the M15 penalty."""
+        log_penalty = log_largest_penalty(self.penalty_bases, min(self.penalty_time_cap, self.time_max))
+        return max(log_penalty, math.log(max_serve_reward(self.sat_max)), math.log(self.dist_max / 3.0 + 1.0),
+                   math.log(abs(self.illegal_reward) + 1.0))
+
     @property
     def n_kinds(self) -> int:
         """Action kinds per table (M4): GOTO, SERVE, FOOD_NOT_READY, BE_BACK[, ASK]."""
@@ -234,6 +235,7 @@ class RestaurantConfig:
 
     def replace(self, **changes: Any) -> "RestaurantConfig":
         """A new validated config with ``changes``; derived fields are re-derived unless given."""
+        _refuse_unknown(changes)
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
         for derived in _DERIVED:
             if derived not in self._explicit:
@@ -249,6 +251,9 @@ class RestaurantConfig:
     @classmethod
     def from_mapping(cls, values: dict[str, Any]) -> "RestaurantConfig":
         """Build from a plain mapping (TOML, kwargs), refusing unknown keys by name."""
+        if not isinstance(values, Mapping):
+            raise ValueError(f"RestaurantConfig.from_mapping needs a mapping of field names to values, not "
+                             f"{type(values).__name__}")
         _refuse_unknown(values)
         converted = {k: _tupled(v) for k, v in values.items()}
         return cls(**converted)
@@ -270,6 +275,13 @@ def _listed(value: Any) -> Any:
     return value
 
 
+def check_config(owner: str, config: Any) -> RestaurantConfig:
+    """``config`` if it is a ``RestaurantConfig``; else the library's ``ValueError``."""
+    if not isinstance(config, RestaurantConfig):
+        fail(owner, "config", config, "a RestaurantConfig")
+    return config
+
+
 def make_config(config: RestaurantConfig | None = None, **fields: Any) -> RestaurantConfig:
     """A config from an optional base and field overrides; unknown names are refused by name."""
     if config is not None and not isinstance(config, RestaurantConfig):
@@ -278,7 +290,6 @@ def make_config(config: RestaurantConfig | None = None, **fields: Any) -> Restau
         return RestaurantConfig.from_mapping(fields)
     if not fields:
         return config
-    _refuse_unknown(fields)
     return config.replace(**{k: _tupled(v) for k, v in fields.items()})
 
 

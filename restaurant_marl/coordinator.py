@@ -16,7 +16,8 @@ import numpy as np
 from .actions import NOOP, action_mask, decode_action, illegal_reason, raise_illegal
 from .belief import BeliefModel, BeliefState, TableBelief, posterior, propagate
 from .codes import Kind, Tick, tick_of
-from .config import RestaurantConfig
+from .config import RestaurantConfig, check_config
+from .validate import check_int
 from .robot import goto_duration, goto_reward
 from .table import EMPTY, STATE_FIELDS, TableModel
 
@@ -48,7 +49,7 @@ class Coordinator:
     """The agent POMDP simulated: ``reset``, ``action_mask``, ``step``, beliefs and true state."""
 
     def __init__(self, config: RestaurantConfig | None = None, seed: int | None = None) -> None:
-        self.config = config if config is not None else RestaurantConfig()
+        self.config = check_config("Coordinator", config) if config is not None else RestaurantConfig()
         self.table_model = TableModel(self.config)
         self._new_belief = BeliefModel(self.config, self.table_model).new_party()
         self.reset(seed)
@@ -56,6 +57,8 @@ class Coordinator:
     # -- episode control ---------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
         """Start an episode (M3). A seed re-seeds; without one the generator carries on."""
+        if seed is not None:
+            seed = check_int("Coordinator", "seed", seed, 0, allowed="None or an int >= 0")
         if seed is not None or not hasattr(self, "_rng"):
             self._rng = np.random.default_rng(seed)
         n = self.config.n_tables

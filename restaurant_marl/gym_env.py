@@ -40,7 +40,9 @@ from .agents import robot_info
 from .config import RestaurantConfig, make_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import flat_observation_space, flatten_observation, robot_observation, robot_observation_space
+from .spaces import (check_flat_exact, flat_observation_space, flatten_observation, robot_observation,
+                     robot_observation_space)
+from .validate import check_choice, check_flag
 
 __all__ = ["RobotEnv", "OBS_MODES"]
 
@@ -54,8 +56,10 @@ class RobotEnv(RenderMixin, gymnasium.Env):
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         self.config = make_config(config, **config_fields)
         check_render_mode(render_mode, self.config)
-        if obs_mode not in OBS_MODES:
-            raise ValueError(f"obs_mode={obs_mode!r} is invalid: allowed one of {OBS_MODES}")
+        check_choice("RobotEnv", "obs_mode", obs_mode, OBS_MODES)
+        include_belief = check_flag("RobotEnv", "include_belief", include_belief)
+        if obs_mode == "flat":
+            check_flat_exact(self.config)
         self.render_mode, self.include_belief, self.obs_mode = render_mode, include_belief, obs_mode
         self.coordinator = Coordinator(self.config)
         self.action_space = Discrete(self.config.n_actions)
@@ -73,8 +77,8 @@ class RobotEnv(RenderMixin, gymnasium.Env):
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        self.coordinator.reset(seed)
+        self.coordinator.reset(seed)  # validates the seed (None or an int >= 0, NumPy's too)
+        super().reset(seed=None if seed is None else int(seed))
         self._np_random = self.coordinator.rng  # the generator the episode really draws from
         obs, mask = self._observation()
         if self.render_mode == "human":

@@ -67,7 +67,11 @@ def table_observation_vector(coord: Coordinator, i: int) -> np.ndarray:
 def parse_robot_observation(config: RestaurantConfig, vector: Sequence[int]) -> tuple[
         tuple[int, int], list[tuple[int, ...]], list[int]]:
     """Split the robot's observation vector (the layout above): cell, table obs, readings."""
-    values = [int(v) for v in vector]
+    array = np.asarray(vector)
+    if array.ndim != 1 or not np.issubdtype(array.dtype, np.number) or not np.all(np.isfinite(array)) \
+            or not np.all(array == np.round(array)):
+        raise ValueError(f"a robot observation is a vector of integers, not {array!r:.200}")
+    values = [int(v) for v in array]
     expected = robot_obs_length(config)
     if len(values) != expected:
         raise ValueError(f"a robot observation of this config (n_tables={config.n_tables}, enable_ask="

@@ -18,6 +18,7 @@ from .config import RestaurantConfig, make_config
 from .coordinator import Coordinator
 from .render import RENDER_MODES, RenderMixin, check_render_mode
 from .spaces import robot_observation, table_observation
+from .validate import check_flag
 
 __all__ = ["parallel_env"]
 
@@ -29,7 +30,7 @@ class parallel_env(RenderMixin, ParallelEnv):
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         self.config = make_config(config, **config_fields)
         self.render_mode = check_render_mode(render_mode, self.config)
-        self.include_belief = include_belief
+        self.include_belief = check_flag("parallel_env", "include_belief", include_belief)
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
         self.agents = self.possible_agents[:]
@@ -59,6 +60,11 @@ class parallel_env(RenderMixin, ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if ROBOT not in self.agents:
             raise RuntimeError("the episode is over: call reset() first")
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict of agent name to action, not {type(actions).__name__}")
+        unknown = sorted(set(actions) - set(self.agents))
+        if unknown:
+            raise ValueError(f"actions for {unknown}, which are not live agents; live agents: {self.agents}")
         if ROBOT not in actions:
             raise ValueError(f"actions must hold the robot's action under {ROBOT!r}; got keys {sorted(actions)}")
         penalized = {a: check_table_action(self.config, a, act) for a, act in actions.items()

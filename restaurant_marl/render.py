@@ -14,6 +14,7 @@ import numpy as np
 from .config import RestaurantConfig
 from .coordinator import Coordinator
 from .files import atomic_path
+from .validate import is_real
 from .codes import Request
 from .table import COOK, FOOD, REQUEST, WATER
 
@@ -168,7 +169,7 @@ class Renderer:
 def check_render_mode(mode: str | None, config: RestaurantConfig | None = None) -> str | None:
     """``mode`` if an env may render in it; every mode draws every cell of the grid, so a
     grid wider or taller than ``MAX_RENDER_SIDE`` cells is refused for rendering."""
-    if mode is not None and mode not in RENDER_MODES:
+    if mode is not None and not (isinstance(mode, str) and mode in RENDER_MODES):
         raise ValueError(f"render_mode={mode!r} is invalid: allowed None or one of {RENDER_MODES}")
     if mode is not None and config is not None and max(config.grid) > MAX_RENDER_SIDE:
         raise ValueError(f"render_mode={mode!r} is invalid for grid={config.grid}: rendering draws every cell, "
@@ -201,18 +202,19 @@ def save_gif(frames: Iterable[np.ndarray], path: str, fps: int = 4) -> str:
     """Write ``rgb_array`` frames as an animated GIF (needs Pillow).
 
     Atomically (:func:`restaurant_marl.files.atomic_path`): a failure or an interrupt never
-    leaves half a GIF nor destroys an earlier one.
+    leaves half a GIF nor destroys an earlier one. ``frames`` may be a generator: each RGB frame
+    is dropped once Pillow has its palette image (a third of its size).
     """
     try:
         from PIL import Image
     except ImportError as err:
         raise ImportError('save_gif needs Pillow: pip install "restaurant-marl[gif]"') from err
-    if not fps > 0:
+    if not (is_real(fps) and fps > 0):
         raise ValueError(f"fps={fps!r} is invalid: allowed a number > 0")
-    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
-    if not images:
+    images = (Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames)
+    first = next(images, None)
+    if first is None:
         raise ValueError("save_gif needs at least one frame")
     with atomic_path(path) as temp:
-        images[0].save(temp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps),
-                       loop=0)
+        first.save(temp, format="GIF", save_all=True, append_images=images, duration=int(1000 / fps), loop=0)
     return path

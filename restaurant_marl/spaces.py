@@ -17,7 +17,10 @@ from .coordinator import Coordinator
 from .observation import robot_obs_bounds, robot_observation_vector, table_obs_bounds, table_observation_vector
 
 __all__ = ["robot_observation_space", "table_observation_space", "robot_observation",
-           "table_observation", "flat_observation_space", "flatten_observation"]
+           "table_observation", "flat_observation_space", "flatten_observation", "check_flat_exact",
+           "FLOAT32_EXACT"]
+
+FLOAT32_EXACT = 2**24  # the largest integer below which every integer is a float32
 
 
 def robot_observation_space(config: RestaurantConfig, include_belief: bool = False) -> spaces.Dict:
@@ -62,6 +65,15 @@ def flat_observation_space(config: RestaurantConfig, include_belief: bool = Fals
     low = np.concatenate([low, np.zeros(size)]).astype(np.float32)
     high = np.concatenate([high, np.ones(size)]).astype(np.float32)
     return spaces.Box(low, high, dtype=np.float32)
+
+
+def check_flat_exact(config: RestaurantConfig) -> None:
+    """The flat observation is float32: refuse a config whose cells or counters it would round."""
+    high = int(robot_obs_bounds(config)[1].max())
+    if high > FLOAT32_EXACT:
+        raise ValueError(f"obs_mode='flat' is invalid for this config: its observation reaches {high} (grid "
+                         f"{config.grid}, time_max {config.time_max}), beyond the integers float32 holds exactly "
+                         f"(2**24); allowed obs_mode='dict'")
 
 
 def flatten_observation(obs: dict[str, np.ndarray]) -> np.ndarray:

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .codes import Kind, Request, Tick
-from .config import RestaurantConfig
+from .config import RestaurantConfig, check_config
 from .rewards import LIFT_BONUS, serve_reward, waiting_penalty
 
 __all__ = [
@@ -34,6 +34,7 @@ EMPTY: Obs = (0, 0, 0, int(Request.EMPTY), 0, 0, 0, 0)  # no party seated (M2)
 NEW_PARTY: Obs = (0, 0, 0, int(Request.WANT_MENU), 1, 0, 0, 0)  # hand raised, all else 0 (M3)
 
 _RAISES_SAT = (Tick.SERVE, Tick.FOOD_NOT_READY, Tick.BE_BACK)  # M8
+_CACHE_LIMIT = 200_000  # entries per cache: a long episode with a huge time_max meets new states every tick
 
 
 def is_busy(obs: Obs) -> bool:
@@ -93,12 +94,13 @@ class Transition(NamedTuple):
 class TableModel:
     """The rules of one table under a config; caches transitions per (obs, tick).
 
-    The cache is per instance (no global state) and bounded by the reachable
-    observed states, which are few: every observed variable is a small int.
+    The cache is per instance (no global state) and holds the reachable observed states, which
+    are few with the default counters; past ``_CACHE_LIMIT`` entries it starts over, so a long
+    run with a huge ``time_max`` keeps bounded memory.
     """
 
     def __init__(self, config: RestaurantConfig) -> None:
-        self.config = config
+        self.config = check_config("TableModel", config)
         self.n_sat = config.sat_max + 1
         self._p_up = tuple(
             config.p_up_very_unsatisfied if s == 0 else (0.0 if s == config.sat_max else config.p_up)
@@ -213,6 +215,8 @@ class TableModel:
         expected = tuple(sum(p * reward(s, s2) for s2, p in moves[s]) for s in range(self.n_sat))
         keeps_sat = drop == 0 and not (up and any(self._p_up))
         found = Transition(next_obs, up, drop, moves, reward, expected, keeps_sat)
+        if len(self._cache) >= _CACHE_LIMIT:
+            self._cache.clear()
         self._cache[key] = found
         return found
 
@@ -298,6 +302,8 @@ class TableModel:
         found = self._legal_cache.get(key)
         if found is None:
             found = tuple(self.legal(obs, k, robot_here) for k in range(self.config.n_kinds))
+            if len(self._legal_cache) >= _CACHE_LIMIT:
+                self._legal_cache.clear()
             self._legal_cache[key] = found
         return found
 

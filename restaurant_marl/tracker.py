@@ -29,18 +29,19 @@ class BeliefTracker:
         self.belief = self.model.initial_belief()
         return self.belief
 
+    def is_start(self, vector: Sequence[int]) -> bool:
+        """Whether the robot's observation vector is an episode's first: the robot at its start,
+        every table a new party (M3), no ASK reading."""
+        robot, tables, readings = parse_robot_observation(self.config, vector)
+        start = self.model.initial_belief()
+        return (robot == start.robot and all(z < 0 for z in readings)
+                and all(tuple(o) == tb.obs for o, tb in zip(tables, start.tables)))
+
     def update(self, action: int, robot: tuple[int, int], observations: Sequence[tuple[int, ...]],
                reading: int = -1) -> BeliefState:
-        """The successor consistent with the observation; ``ValueError`` if none is."""
-        step = self.model.step(self.belief, action)
-        observed = tuple(tuple(o) for o in observations)
-        for _, z, nxt in step.outcomes:
-            if z == reading and nxt.robot == tuple(robot) and all(
-                    tb.obs == o for tb, o in zip(nxt.tables, observed)):
-                self.belief = nxt
-                return nxt
-        raise ValueError(f"observation after action {action} matches no successor of the belief: "
-                         f"robot {robot}, tables {observed}, reading {reading}")
+        """The successor consistent with the observation (``BeliefModel.filter``); ``ValueError`` if none is."""
+        self.belief = self.model.filter(self.belief, action, robot, observations, reading)
+        return self.belief
 
     def update_from_vector(self, action: int, vector: Sequence[int]) -> BeliefState:
         """Update from the env's robot observation vector."""

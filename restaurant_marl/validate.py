@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["is_int", "is_real", "is_flag", "fail", "check_int", "check_real", "check_flag"]
+__all__ = ["is_int", "is_real", "is_flag", "is_sized", "fail", "check_int", "check_real", "check_flag",
+           "check_choice"]
 
 
 def is_int(value: Any) -> bool:
@@ -25,17 +26,31 @@ def is_int(value: Any) -> bool:
 
 def is_real(value: Any) -> bool:
     """A finite real number, Python's or NumPy's, but not a bool."""
-    return (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
-            and math.isfinite(float(value)))
+    if not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:  # an int beyond the float range
+        return False
 
 
 def is_flag(value: Any) -> bool:
     return isinstance(value, (bool, np.bool_))
 
 
+def is_sized(value: Any) -> bool:
+    """A tuple, a list or an array of at least one dimension (not a string, not a 0-d array)."""
+    return isinstance(value, (tuple, list)) or (isinstance(value, np.ndarray) and value.ndim >= 1)
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 120 else text[:100] + f"... ({len(text)} characters)"
+
+
 def fail(owner: str, name: str, value: Any, allowed: str) -> None:
     """Raise the library's ``ValueError`` for a bad argument."""
-    raise ValueError(f"{owner}.{name}={value!r} is invalid: allowed {allowed}")
+    raise ValueError(f"{owner}.{name}={_shown(value)} is invalid: allowed {allowed}")
 
 
 def check_int(owner: str, name: str, value: Any, low: int, high: int | None = None,
@@ -59,3 +74,10 @@ def check_flag(owner: str, name: str, value: Any) -> bool:
     if not is_flag(value):
         fail(owner, name, value, "True or False")
     return bool(value)
+
+
+def check_choice(owner: str, name: str, value: Any, choices: tuple) -> Any:
+    """``value`` if it is one of ``choices`` (compared only when it is of a choice's type)."""
+    if not any(type(value) is type(c) and value == c for c in choices):
+        fail(owner, name, value, f"one of {choices}")
+    return value

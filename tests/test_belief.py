@@ -128,3 +128,21 @@ def test_M14_belief_model_branches_on_arrivals():
     out = bm.table_outcome(bm.new_party()._replace(obs=(3, 3, 2, 8, 0, 4, 0, 0)),
                            Tick.SERVE, 1)
     assert [(p, b.obs) for p, _, b in out.branches] == [(0.75, (0,) * 8), (0.25, NEW_PARTY)]
+
+
+def test_B2_the_filter_is_table_by_table_where_arrivals_multiply_joint_outcomes():
+    """24 empty tables with arrivals: 2^24 joint outcomes of one NOOP, but the robot's filter
+    (BeliefTracker.update) explains its observation table by table."""
+    from restaurant_marl.table import EMPTY
+    from restaurant_marl.tracker import BeliefTracker
+    cfg = RestaurantConfig(n_tables=24, arrival_prob=0.001)
+    bm = BeliefModel(cfg)
+    empty = bm.new_party()._replace(obs=EMPTY)
+    tracker = BeliefTracker(cfg, bm)
+    tracker.belief = tracker.belief.__class__(cfg.robot_start, (empty,) * 24)
+    seated = [EMPTY] * 24
+    seated[5] = NEW_PARTY  # a party sat down at table 5 only
+    after = tracker.update(NOOP, cfg.robot_start, seated)
+    assert after.tables[5] == bm.new_party() and all(after.tables[i] == empty for i in range(24) if i != 5)
+    with pytest.raises(ValueError, match="table 3's observation"):
+        tracker.update(NOOP, cfg.robot_start, [EMPTY] * 3 + [(1, 0, 0, 4, 1, 0, 0, 0)] + [EMPTY] * 20)

@@ -274,3 +274,51 @@ def test_a_second_run_into_a_folder_in_use_is_refused(tmp_path):
     assert out.returncode == 2 and "usage:" in out.stderr and "Traceback" not in out.stderr
     assert f"another restaurant-marl run is writing to {tmp_path}" in out.stderr
     assert not (tmp_path / "results.json").exists()
+
+
+def _refused(out, message):
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert "Traceback" not in out.stderr and re.search(message, out.stderr), out.stderr
+
+
+def test_render_stops_at_max_frames_and_refuses_floors_it_cannot_draw(tmp_path):
+    out = run("render", "--policy", "fcfs", "--tables", 2, "--max-frames", 6, "--out", tmp_path / "ep.gif")
+    assert out.returncode == 0 and "(the first 5 decisions: --max-frames 6)" in out.stdout, out.stderr
+    from PIL import Image
+    with Image.open(tmp_path / "ep.gif") as gif:
+        assert gif.n_frames == 6
+    scenario = tmp_path / "big.toml"
+    scenario.write_text("grid = [300, 300]\n")
+    _refused(run("render", "--policy", "fcfs", "--config", scenario, "--out", tmp_path / "big.gif"),
+             r"grid=\(300, 300\).*at most 200")
+    _refused(run("render", "--policy", "fcfs", "--max-frames", 1, "--out", tmp_path / "one.gif"), "--max-frames 1")
+
+
+def test_scenarios_with_a_bom_read_and_too_deep_ones_are_refused(tmp_path):
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbfn_tables = 2\nmax_ticks = 20\n")
+    assert run("evaluate", "--config", bom, "--episodes", 1, "--policies", "fcfs", "--quiet",
+               "--out", tmp_path / "o").returncode == 0
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    _refused(run("evaluate", "--config", deep, "--out", tmp_path / "p"), "nests its tables too deeply")
+
+
+def test_outputs_taken_by_folders_or_names_too_long_are_refused_before_any_episode(tmp_path):
+    (tmp_path / "o" / "results.json").mkdir(parents=True)
+    (tmp_path / "o" / "episodes.csv").write_text("earlier")
+    _refused(run("evaluate", "--tables", 2, "--episodes", 1, "--policies", "fcfs", "--out", tmp_path / "o"),
+             "results.json exists and is not a file")
+    assert (tmp_path / "o" / "episodes.csv").read_text() == "earlier"
+    _refused(run("render", "--policy", "fcfs", "--out", tmp_path / ("x" * 300 + ".gif")), "File name too long")
+
+
+def test_time_budget_reaches_the_planners(tmp_path):
+    args = ("evaluate", "--tables", 2, "--episodes", 1, "--policies", "fcfs,mtp", "--horizon", 30, "--quiet")
+    _refused(run(*args, "--out", tmp_path / "a"), r"mtp\.horizon=30 .*without a time_budget")
+    out = run(*args, "--time-budget", 0.01, "--out", tmp_path / "b")
+    assert out.returncode == 0, out.stderr
+    report = json.loads((tmp_path / "b" / "results.json").read_text())
+    assert report["policy_parameters"]["mtp"]["time_budget"] == 0.01 and "time_budget" not in \
+        report["policy_parameters"]["fcfs"]
+    _refused(run(*args, "--time-budget", 0, "--out", tmp_path / "c"), r"mtp\.time_budget=0")

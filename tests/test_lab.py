@@ -4,8 +4,6 @@ import itertools
 import json
 import math
 import os
-import subprocess
-import sys
 from concurrent.futures import Executor, Future
 from pathlib import Path
 

@@ -24,6 +24,7 @@ from typing import Any, Callable, Sequence
 
 import policies
 from restaurant_marl import RestaurantConfig
+from restaurant_marl.render import check_render_mode
 
 from . import evaluate as ev
 from . import report
@@ -65,6 +66,7 @@ class RenderRun:
     seed: int
     fps: int
     out: Path
+    max_frames: int
 
 
 # -- the command line -------------------------------------------------------------------------
@@ -79,6 +81,8 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--episodes", type=int, default=100, help="episodes per policy (default 100)")
     e.add_argument("--seed", type=int, default=0, help="episode k uses seed S + k for every policy (default 0)")
     e.add_argument("--horizon", type=int, default=None, help="planners' horizon in ticks (default: each planner's own)")
+    e.add_argument("--time-budget", type=float, default=None,
+                   help="planners' seconds per decision (default: each planner's own; mtp and exhaustive: none)")
     e.add_argument("--discount", type=float, default=0.95, help="per-tick discount for returns and planners (0.95)")
     e.add_argument("--workers", type=int, default=1,
                    help="processes (default 1, at most the usable cores); results are identical")
@@ -92,7 +96,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--policy", required=True, help="policy name (see `restaurant-marl policies`)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--horizon", type=int, default=None)
+    r.add_argument("--time-budget", type=float, default=None, help="planners' seconds per decision")
     r.add_argument("--fps", type=int, default=4, help=f"frames per second, 1 .. {MAX_GIF_FPS} (default 4)")
+    r.add_argument("--max-frames", type=int, default=1000,
+                   help="draw at most this many frames (default 1000, about 0.3 MB each while the GIF is written)")
     r.add_argument("--out", required=True, help="the GIF to write, e.g. episode.gif")
     p = sub.add_parser("policies", help="list the policies and their parameters (defaults for the given config)")
     p.set_defaults(command_parser=p)
@@ -114,7 +121,7 @@ def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
         raise UsageError(f"--discount {args.discount} must be in (0, 1]")
     config = _config(args)
     names = _policy_names(args.policies)
-    params = {name: _built(name, config, args.horizon, args.discount) for name in names}
+    params = {name: _built(name, config, args.horizon, args.discount, args.time_budget) for name in names}
     _horizon(args.horizon)
     return EvaluateRun(config, names, params, args.episodes, args.seed, args.discount, _capped(args.workers),
                        Path(args.out), args.trace, args.quiet)
@@ -123,17 +130,25 @@ def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
 def _validated_render(args: argparse.Namespace) -> RenderRun:
     _at_least("--seed", args.seed, 0)
     _at_least("--fps", args.fps, 1)
+    _at_least("--max-frames", args.max_frames, 2)
     if args.fps > MAX_GIF_FPS:
         raise UsageError(f"--fps {args.fps} must be at most {MAX_GIF_FPS} (GIF delays are hundredths of a second)")
     out = Path(args.out)
     if out.suffix.lower() != ".gif":
         raise UsageError(f"--out {out} must end in .gif (render writes a GIF)")
-    if out.is_dir():
-        raise UsageError(f"--out {out} is a folder; give the GIF's file name")
+    try:
+        if out.is_dir():
+            raise UsageError(f"--out {out} is a folder; give the GIF's file name")
+    except OSError as err:  # a name too long, a loop of links
+        raise UsageError(f"--out {out}: {err.strerror or err}") from None
     config = _config(args)
-    params = _built(args.policy, config, args.horizon, 0.95)
+    params = _built(args.policy, config, args.horizon, 0.95, args.time_budget)
     _horizon(args.horizon)
-    return RenderRun(config, args.policy, params, args.seed, args.fps, out)
+    try:
+        check_render_mode("rgb_array", config)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    return RenderRun(config, args.policy, params, args.seed, args.fps, out, args.max_frames)
 
 
 def _at_least(flag: str, value: int, minimum: int) -> None:
@@ -168,12 +183,13 @@ def _policy_names(text: str) -> list[str]:
     return names
 
 
-def _built(name: str, config: RestaurantConfig, horizon: int | None, discount: float) -> dict[str, Any]:
+def _built(name: str, config: RestaurantConfig, horizon: int | None, discount: float,
+           time_budget: float | None = None) -> dict[str, Any]:
     """The parameters ``name`` takes from the command line, after building it once with them:
     a name or a value the library refuses stops the run before its first episode."""
     accepted = policies.available(config).get(name, {"parameters": {}})["parameters"]
-    params = {key: value for key, value in (("discount", discount), ("horizon", horizon))
-              if key in accepted and value is not None}
+    given = (("discount", discount), ("horizon", horizon), ("time_budget", time_budget))
+    params = {key: value for key, value in given if key in accepted and value is not None}
     try:
         policies.make(name, config, **params)
     except (ValueError, TypeError) as err:
@@ -207,7 +223,7 @@ def _progress(total: int, quiet: bool):
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     run = _validated_evaluate(args)
-    folder = prepare_output_dir(run.out)
+    folder = prepare_output_dir(run.out, EVALUATE_OUTPUTS)
     with OutputLock(folder):
         results = ev.evaluate(run.config, run.names, run.episodes, run.seed, run.discount, run.params, run.workers,
                               run.trace, progress=_progress(len(run.names) * run.episodes, run.quiet))
@@ -238,18 +254,26 @@ def cmd_render(args: argparse.Namespace) -> int:
     import restaurant_marl
 
     run = _validated_render(args)
-    prepare_output_dir(run.out.parent)
+    prepare_output_dir(run.out.parent, (run.out.name,))
     policy = policies.make(run.policy, run.config, **run.params)
     env = gymnasium.make(restaurant_marl.ENV_ID, config=run.config, render_mode="rgb_array")
-    obs, info = env.reset(seed=run.seed)
-    policy.reset(seed=run.seed)
-    frames, done = [env.render()], False
-    while not done:
-        obs, _, term, trunc, info = env.step(policy.act(obs, info))
-        frames.append(env.render())
-        done = term or trunc
-    restaurant_marl.save_gif(frames, str(run.out), fps=run.fps)  # atomic: an earlier GIF survives a failure
-    print(f"wrote {run.out}: {len(frames)} frames, {info['tick']} ticks")
+    played = {"frames": 0, "tick": 0, "done": False}
+
+    def frames():
+        """The episode's frames as they are drawn, at most ``max_frames``: never all in memory."""
+        obs, info = env.reset(seed=run.seed)
+        policy.reset(seed=run.seed)
+        while True:
+            played["frames"] += 1
+            yield env.render()
+            if played["done"] or played["frames"] >= run.max_frames:
+                return
+            obs, _, term, trunc, info = env.step(policy.act(obs, info))
+            played["tick"], played["done"] = info["tick"], term or trunc
+
+    restaurant_marl.save_gif(frames(), str(run.out), fps=run.fps)  # atomic: an earlier GIF survives a failure
+    cut = "" if played["done"] else f" (the first {played['frames'] - 1} decisions: --max-frames {run.max_frames})"
+    print(f"wrote {run.out}: {played['frames']} frames, {played['tick']} ticks{cut}")
     return 0
 
 

@@ -47,17 +47,22 @@ def write_all(folder: str | os.PathLike, writers: dict[str, Callable[[Path], Non
     return list(writers)
 
 
-def prepare_output_dir(path: str | os.PathLike) -> Path:
-    """The folder ``path``, created if missing and checked writable by writing to it, so a
-    run fails before its work rather than after it."""
+def prepare_output_dir(path: str | os.PathLike, names: Iterable[str] = ("probe",)) -> Path:
+    """The folder ``path``, created if missing and checked writable by writing the temporary file
+    of each output ``name`` in it (a name too long fails here too), and no output name taken by
+    a folder, so a run fails before its work rather than after it."""
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise OutputError(f"output folder {folder} is an existing file")
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        probe = temp_name(folder / "probe")  # a hidden unique name: no file of the user's is touched
-        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        os.unlink(probe)
+        for name in names:
+            target = folder / name
+            if target.exists() and not target.is_file():
+                raise OutputError(f"output {target} exists and is not a file; move it or choose another --out")
+            probe = temp_name(target)  # a hidden unique name: no file of the user's is touched
+            os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            os.unlink(probe)
     except OSError as err:
         raise OutputError(f"cannot write to output folder {folder}: {err.strerror or err}") from None
     return folder

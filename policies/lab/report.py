@@ -29,10 +29,11 @@ SCHEMA: dict[str, Any] = {
     "policy_parameters": "the keyword arguments each policy was built with; the rest at their defaults",
     "versions": "the software and platform that produced this file",
     "policies": "per policy: {mean, std, ci95, n} of discounted_return, return, ticks and decisions, "
-                "ci95 the 95% Student-t interval of the mean, [null, null] with fewer than 2 episodes; "
+                "ci95 the 95% Student-t interval of the mean; std null and ci95 [null, null] with fewer than 2 "
+                "episodes; "
                 "decision_seconds {mean, p50, p95, max}, measured on this machine",
     "paired_differences": "'b - a': {mean, std, ci95, n} of b's discounted return minus a's on the same "
-                          "seeds; ci95 is [null, null] with fewer than 2 seeds",
+                          "seeds; std null and ci95 [null, null] with fewer than 2 seeds",
 }
 
 

@@ -38,9 +38,12 @@ def load_config(path: str | None, tables: int | None) -> RestaurantConfig:
 def _read_toml(path: str) -> dict[str, Any]:
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
+            data = f.read()
+        return tomllib.loads(data.removeprefix(b"\xef\xbb\xbf").decode("utf-8"))  # a BOM is no TOML error
     except OSError as err:
         raise ScenarioError(f"cannot read scenario {path}: {err.strerror or err}") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario {path} nests its tables too deeply to read") from None
     except UnicodeDecodeError as err:
         raise ScenarioError(f"scenario {path} is not UTF-8 text (byte {err.start}): TOML files are UTF-8") from None
     except tomllib.TOMLDecodeError as err:

@@ -24,9 +24,14 @@ def t_975(df: int) -> float:
 
 
 def summary(values: Sequence[float]) -> dict[str, float | list[float]]:
-    """mean, sample std and the 95% CI of the mean."""
+    """mean, sample std and the 95% CI of the mean; std and the CI are NaN (null in results.json)
+    with fewer than 2 values. Values are scaled by the largest before squaring, so returns near
+    the float range (huge penalties) do not overflow."""
     n = len(values)
-    mean = sum(values) / n if n else math.nan
-    std = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1)) if n > 1 else 0.0
-    half = t_975(n - 1) * std / math.sqrt(n) if n > 1 else math.nan
+    mean = math.fsum(values) / n if n else math.nan
+    if n < 2:
+        return {"mean": mean, "std": math.nan, "ci95": [math.nan, math.nan], "n": n}
+    scale = max(abs(v - mean) for v in values) or 1.0
+    std = scale * math.sqrt(math.fsum(((v - mean) / scale) ** 2 for v in values) / (n - 1))
+    half = t_975(n - 1) * std / math.sqrt(n)
     return {"mean": mean, "std": std, "ci95": [mean - half, mean + half], "n": n}
