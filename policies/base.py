@@ -45,8 +45,11 @@ class PlanResult(NamedTuple):
     optimal value; exact planners report both equal to ``value``. ``timed_out``: the time budget
     ran out before the search finished; ``action`` is then the best first action whose value is
     known (NOOP when none is), ``value`` = ``lower`` the value of a real plan that starts with it
-    (so a lower bound on the optimum), and ``upper`` what is still known above (``inf`` if
-    nothing). Values are never NaN.
+    (so a lower bound on the optimum; ``-inf`` when not even leaving every table alone could be
+    valued in time), and ``upper`` what is still known above (``inf`` if nothing). Values are
+    never NaN. Where floating point cannot resolve the optimum to the tie tolerance (penalties
+    that dwarf the gains), ``lower`` and ``upper`` bracket the value by its rounding and a
+    :class:`PrecisionWarning` says so.
     """
 
     action: int
