@@ -1,5 +1,6 @@
-"""Agent-steps per second: our wrapped AEC env beside PettingZoo's tictactoe_v3, in one run,
-plus our raw AEC env and the Gymnasium robot env (decisions/s there: one agent).
+"""Agent-steps per second of our envs beside PettingZoo's tictactoe_v3, in one run.
+
+The wrapped and raw AEC envs, and the Gymnasium robot env (decisions/s there: one agent).
 
     python benchmarks/env_throughput.py [--steps 60000] [--repeats 3]
 

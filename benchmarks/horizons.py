@@ -2,7 +2,7 @@
 
     python benchmarks/horizons.py [--cases 3:off:10,11,12 6:off:8,10 ...] [--episodes 3] [--cap 40]
 
-A case is N:ASK:horizons. Each episode starts from seed 0, 1, ...; the policy is mtp itself, one
+A case is N:ASK:horizons, e.g. ``6:off:8,10`` (6 tables, ASK off, horizons 8 and 10). Each episode starts from seed 0, 1, ...; the policy is mtp itself, one
 planner per row (what it keeps between decisions carries over, as on a robot), at most
 ``--cap`` decisions per episode.
 """

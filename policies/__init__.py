@@ -38,7 +38,8 @@ def available(config: RestaurantConfig | None = None) -> dict[str, dict[str, Any
     out = {}
     for name, cls in REGISTRY.items():
         doc = (cls.__doc__ or "").strip().splitlines()
-        out[name] = {"description": doc[0] if doc else "", "parameters": _parameters(cls, config)}
+        description = doc[0].replace("``", "") if doc else ""  # plain text: reST markup reads as noise
+        out[name] = {"description": description, "parameters": _parameters(cls, config)}
     return out
 
 

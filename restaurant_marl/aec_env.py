@@ -18,7 +18,7 @@ decision (1 to 3 ticks of every table); each table's turn then lets it observe w
 through. Tables cannot choose: their only action is 0.
 
 ### Observations
-See :mod:`restaurant_marl.spaces` for the exact layout. The robot sees its cell and every
+See :mod:`restaurant_marl.observation` for the exact layout. The robot sees its cell and every
 table's observed variables (never the hidden satisfaction), the ASK readings when `enable_ask`,
 and `action_mask` (M5). `include_belief=True` adds `belief`, the exact N x (sat_max + 1)
 satisfaction distributions. A table sees its own 9 variables, true satisfaction included.
@@ -46,7 +46,7 @@ or -1), `illegal`. Tables: `{}`.
 ### Arguments
 `env(render_mode=None, include_belief=False, config=None, **config_fields)`: any
 `RestaurantConfig` field (`n_tables=5`, `enable_ask=True`, ...), or a whole `config`.
-`render_mode` in `"ansi"`, `"rgb_array"`, `"human"` (needs `pip install restaurant-marl[human]`).
+`render_mode` in `"ansi"`, `"rgb_array"`, `"human"` (needs `pip install ".[human]"`).
 
 ### Version history
 * v0: initial release (restaurant-marl 0.1.0).

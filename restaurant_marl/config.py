@@ -3,8 +3,8 @@
 The defaults are the spec's parameter table (``docs/spec.md``). Derived defaults
 (``time_max``, ``table_positions``, ``max_ticks``, ``initial_satisfaction``) are resolved at
 construction, so a config always reads as the exact numbers the simulator uses. Validation
-also guarantees what a run relies on later: every counter fits the int32 spaces, every reward
-and every return is a finite float, and nothing is sized by more than the episode uses.
+also guarantees what a run relies on later (V1): every counter fits the int32 spaces, every
+reward and every return is a finite float, and nothing is sized by more than the episode uses.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ __all__ = ["RestaurantConfig", "spread_layout", "make_config", "check_config", "
 Cell = tuple[int, int]
 
 INT32_MAX = 2**31 - 1  # counters and cells are int32 in the observation spaces
-MAX_TABLES = 10_000  # every table is simulated and tracked: a practical ceiling, not a rule
-MAX_SAT = 1_000  # beliefs hold sat_max + 1 probabilities per table
+MAX_TABLES = 10_000  # V1: every table is simulated and tracked
+MAX_SAT = 1_000  # V1: beliefs hold sat_max + 1 probabilities per table
 _LOG_FLOAT_LIMIT = math.log(1e300)  # a whole episode's return must stay below this
 
 _DEFAULT_3_TABLES: tuple[Cell, ...] = ((2, 3), (8, 2), (5, 9))
@@ -189,7 +189,7 @@ class RestaurantConfig:
         set_("_initial_sat_dist", dist)
 
     def _check_rewards_are_finite(self) -> None:
-        """Every tick reward (M11) and every episode's return must be a finite float.
+        """Every tick reward (M11) and every episode's return must be a finite float (V1).
 
         A decision sums ``n_tables`` tables over up to 3 ticks, an episode runs ``max_ticks`` ticks
         (plus a last GOTO's 2), so the bound is ``n_tables * (max_ticks + 2) * largest |tick reward|``.

@@ -1,7 +1,8 @@
 """The robot alone as a Gymnasium env: ``gymnasium.make("restaurant_marl/WaitingTables-v0", **config)``.
 
 ### Observation
-``obs_mode="dict"`` (default): the robot's Dict of :mod:`restaurant_marl.spaces`
+``obs_mode="dict"`` (default): the robot's Dict of :mod:`restaurant_marl.spaces` (the vector's
+layout is tabled in :mod:`restaurant_marl.observation`)
 (``observation`` int32 vector, ``action_mask`` int8, and ``belief`` float32 N x (sat_max + 1)
 with ``include_belief=True``). ``obs_mode="flat"``: one float32 vector, the ``observation``
 vector followed by the flattened belief when ``include_belief``; the mask is then in

@@ -1,8 +1,14 @@
 """Drawing the restaurant: ``"ansi"`` text, ``"rgb_array"`` numpy images, ``"human"`` via pygame.
 
 Rendering reads the coordinator's public state and never touches the rules. ``"human"`` needs
-the optional extra (``pip install "restaurant-marl[human]"``); pygame is imported only then.
-GIFs need Pillow (``pip install "restaurant-marl[gif]"``), imported only by :func:`save_gif`.
+the optional extra (``pip install ".[human]"`` in a clone); pygame is imported only then.
+GIFs need Pillow (``pip install ".[gif]"``), imported only by :func:`save_gif`.
+
+What a frame shows: ``"rgb_array"`` draws each table as a square coloured by its expected
+satisfaction (red 0 through green ``sat_max``, grey when empty) with its request code (M9:
+1 want-menu .. 8 needs-cleaning) as a digit and bars for food, water and cook, the kitchen door
+dark grey, the robot's cell framed in blue, the tick on top; ``"ansi"`` draws the floor with
+``K`` the door, ``0-9A-Z`` the tables by index and ``@`` the robot, then a line per table.
 """
 
 from __future__ import annotations
@@ -147,7 +153,7 @@ class Renderer:
             try:
                 import pygame
             except ImportError as err:
-                raise ImportError('render_mode="human" needs pygame: pip install "restaurant-marl[human]"') from err
+                raise ImportError('render_mode="human" needs pygame: pip install "restaurant-marl[human]", or pip install ".[human]" in a clone') from err
             pygame.init()
             self._pygame = pygame
             self._screen = pygame.display.set_mode((frame.shape[1], frame.shape[0]))
@@ -208,7 +214,7 @@ def save_gif(frames: Iterable[np.ndarray], path: str, fps: int = 4) -> str:
     try:
         from PIL import Image
     except ImportError as err:
-        raise ImportError('save_gif needs Pillow: pip install "restaurant-marl[gif]"') from err
+        raise ImportError('save_gif needs Pillow: pip install "restaurant-marl[gif]", or pip install ".[gif]" in a clone') from err
     if not (is_real(fps) and fps > 0):
         raise ValueError(f"fps={fps!r} is invalid: allowed a number > 0")
     images = (Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames)

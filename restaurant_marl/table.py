@@ -222,7 +222,7 @@ class TableModel:
 
     # -- the true state ----------------------------------------------------------------
     def sample_sat(self, sat: int, tr: Transition, rng: np.random.Generator) -> int:
-        """Draw sat' for a true ``sat`` (M8 is the only stochastic rule)."""
+        """Draw sat' for a true ``sat`` (M8 is a tick's only stochastic rule)."""
         if tr.up and self._p_up[sat] > 0.0:
             sat = sat + 1 if rng.random() < self._p_up[sat] else sat
         return max(0, sat - tr.drop)

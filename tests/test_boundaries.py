@@ -38,18 +38,18 @@ from policies.base import PrecisionWarning
     (lambda: restaurant_marl.RobotEnv(obs_mode=np.array("flat")), "RobotEnv.obs_mode="),
     (lambda: restaurant_marl.env(render_mode=np.array("ansi")), "render_mode="),
 ])
-def test_bad_values_of_any_type_are_a_value_error_naming_the_field(build, message):
+def test_V1_bad_values_of_any_type_are_a_value_error_naming_the_field(build, message):
     with pytest.raises(ValueError, match=message):
         build()
 
 
-def test_messages_show_a_huge_value_shortened():
+def test_V1_messages_show_a_huge_value_shortened():
     with pytest.raises(ValueError) as err:
         RestaurantConfig(n_tables=10**400)
     assert len(str(err.value)) < 300 and "characters" in str(err.value)
 
 
-def test_numpy_int_grids_do_not_overflow_their_cell_count():
+def test_V1_numpy_int_grids_do_not_overflow_their_cell_count():
     assert RestaurantConfig(grid=(np.int16(200), np.int16(200))).grid == (200, 200)
     assert RestaurantConfig(grid=(np.int32(2**31 - 1), np.int32(2))).grid == (2**31 - 1, 2)
 

@@ -82,7 +82,7 @@ BAD = [
 
 
 @pytest.mark.parametrize("field,value", BAD, ids=[f"{f}={v!r}" for f, v in BAD])
-def test_bad_config_is_refused_with_the_field_named(field, value):
+def test_V1_bad_config_is_refused_with_the_field_named(field, value):
     with pytest.raises(ValueError) as err:
         RestaurantConfig(**{field: value})
     message = str(err.value)
@@ -114,7 +114,7 @@ def test_spread_layout_equals_the_listing_definition(grid, start):
         assert spread_layout(n, grid, start) == _listed_spread_layout(n, grid, start)
 
 
-def test_a_huge_grid_costs_only_what_the_tables_use():
+def test_V1_a_huge_grid_costs_only_what_the_tables_use():
     c = RestaurantConfig(grid=(100_000, 100_000), n_tables=4)  # listing the cells would take 10^10 tuples
     assert len(c.table_positions) == 4 and c.dist_max == 199_998
     assert c.table_positions == spread_layout(4, (100_000, 100_000), (0, 0))
@@ -128,12 +128,12 @@ def test_a_huge_grid_costs_only_what_the_tables_use():
     ("time_max", 3e9, "an int"),
     ("max_ticks", 2**63, "2\\*\\*62"),
 ])
-def test_sizes_beyond_the_spaces_or_memory_are_refused(field, value, allowed):
+def test_V1_sizes_beyond_the_spaces_or_memory_are_refused(field, value, allowed):
     with pytest.raises(ValueError, match=rf"RestaurantConfig\.{field}=.*allowed.*{allowed}"):
         RestaurantConfig(**{field: value})
 
 
-def test_largest_sat_max_builds_tables_linear_in_sat_max():
+def test_V1_largest_sat_max_builds_tables_linear_in_sat_max():
     from restaurant_marl import Coordinator, TableModel
     cfg = RestaurantConfig(sat_max=1000, enable_ask=True)
     model = TableModel(cfg)
@@ -149,7 +149,7 @@ def test_largest_sat_max_builds_tables_linear_in_sat_max():
     ({"time_max": 2000, "penalty_time_cap": 2000}, "penalty_time_cap"),
     ({"penalty_bases": (1e29,), "penalty_time_cap": 10, "max_ticks": 10**12}, "max_ticks"),
 ])
-def test_M11_rewards_that_would_overflow_are_refused(fields, named):
+def test_V1_M11_rewards_that_would_overflow_are_refused(fields, named):
     with pytest.raises(ValueError, match=rf"RestaurantConfig\.{named}=.*allowed.*finite"):
         RestaurantConfig(**fields)
 
@@ -158,7 +158,7 @@ def test_M11_rewards_that_would_overflow_are_refused(fields, named):
     {"penalty_bases": (1e30,), "time_max": 9, "penalty_time_cap": 9},
     {"penalty_bases": (2.0, 1.7, 1.4), "time_max": 900, "penalty_time_cap": 900, "n_tables": 1},
 ])
-def test_M11_every_reward_of_an_accepted_extreme_config_is_finite(fields):
+def test_V1_M11_every_reward_of_an_accepted_extreme_config_is_finite(fields):
     """The largest penalties validation lets through: a whole NOOP episode's return stays finite."""
     from restaurant_marl import Coordinator
     cfg = RestaurantConfig(**fields)
@@ -171,7 +171,7 @@ def test_M11_every_reward_of_an_accepted_extreme_config_is_finite(fields):
     assert np.isfinite(total) and total < -1e100
 
 
-def test_numpy_scalars_are_numbers_and_are_stored_as_python_values():
+def test_V1_numpy_scalars_are_numbers_and_are_stored_as_python_values():
     c = RestaurantConfig(n_tables=np.int64(2), grid=(np.int32(7), np.int64(5)), robot_start=(np.int8(0), 0),
                          table_positions=np.array([[1, 1], [3, 4]]), sat_max=np.int16(4),
                          initial_satisfaction=np.int64(3), p_up=np.float32(0.5), penalty_bases=np.array([2.0, 1.5]),
@@ -191,7 +191,7 @@ def test_numpy_scalars_are_numbers_and_are_stored_as_python_values():
     ("time_max", np.bool_(True)), ("initial_satisfaction", "000001"), ("initial_satisfaction", "abcdef"),
     ("initial_satisfaction", b"\x00" * 6), ("table_positions", "ab"), ("grid", "ab"),
 ])
-def test_bools_and_strings_are_not_numbers(field, value):
+def test_V1_bools_and_strings_are_not_numbers(field, value):
     with pytest.raises(ValueError, match=rf"RestaurantConfig\.{field}=.*allowed"):
         RestaurantConfig(**{field: value})
 

@@ -315,3 +315,22 @@ def test_a_huge_grid_steps_in_every_adapter_and_refuses_only_rendering():
                  lambda **kw: gymnasium.make(ENV_ID, **kw)):
         with pytest.raises(ValueError, match=r"render_mode='ansi' is invalid for grid=\(100000, 100000\).*at most 200"):
             make(render_mode="ansi", **big)
+
+
+def test_M7_the_readme_s_discounting_of_tick_rewards_gives_the_evaluated_return():
+    """sum over decisions of discounted(info['tick_rewards'], g, info['tick'] - info['ticks']) is the
+    per-tick discounted return that `evaluate` reports."""
+    import policies
+    from policies.lab.evaluate import Task, run_episode
+    from restaurant_marl.rewards import discounted
+    env = gymnasium.make(ENV_ID)
+    policy = policies.make("fcfs", env.unwrapped.config)
+    obs, info = env.reset(seed=3)
+    policy.reset(seed=3)
+    total, done = 0.0, False
+    while not done:
+        obs, _, term, trunc, info = env.step(policy.act(obs, info))
+        total += discounted(info["tick_rewards"], 0.95, info["tick"] - info["ticks"])
+        done = term or trunc
+    expected = run_episode(Task(env.unwrapped.config, "fcfs", (), 3, 0.95)).discounted_return
+    assert total == pytest.approx(expected, rel=1e-12)
