@@ -17,9 +17,9 @@ from .actions import NOOP, action_mask, decode_action, illegal_reason, raise_ill
 from .belief import BeliefModel, BeliefState, TableBelief, posterior, propagate
 from .codes import Kind, Tick, tick_of
 from .config import RestaurantConfig, check_config
-from .validate import check_int
 from .robot import goto_duration, goto_reward
 from .table import EMPTY, STATE_FIELDS, TableModel
+from .validate import check_int
 
 __all__ = ["Coordinator", "StepResult"]
 
