@@ -1,7 +1,9 @@
 """Policies and planners for restaurant-marl: baselines, the exhaustive reference, MTP.
 
 ``policies.make(name, config, **kwargs)`` builds any of them by name; ``policies.available()``
-lists them with their parameters. This package imports :mod:`restaurant_marl`, never the reverse.
+lists them with their parameters; ``policies.register(name, cls)`` adds one of your own, which
+``make``, ``available`` and the ``restaurant-marl`` command then run like the built-in ones. This
+package imports :mod:`restaurant_marl`, never the reverse.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import inspect
 from typing import Any
 
 from restaurant_marl import RestaurantConfig
+from restaurant_marl.validate import check_flag, fail
 
 from .base import Planner, PlanResult, Policy
 from .baselines import FCFSPolicy, GreedyPolicy, RandomPolicy
@@ -17,7 +20,7 @@ from .exhaustive import ExhaustivePlanner
 from .mtp import MTPPlanner
 from .adaptive import AdaptiveMTPPlanner
 
-__all__ = ["make", "available", "Policy", "Planner", "PlanResult", "RandomPolicy", "FCFSPolicy",
+__all__ = ["make", "available", "register", "Policy", "Planner", "PlanResult", "RandomPolicy", "FCFSPolicy",
            "GreedyPolicy", "ExhaustivePlanner", "MTPPlanner", "AdaptiveMTPPlanner", "REGISTRY"]
 
 REGISTRY: dict[str, type[Policy]] = {
@@ -28,6 +31,26 @@ REGISTRY: dict[str, type[Policy]] = {
     "mtp": MTPPlanner,
     "mtp-adaptive": AdaptiveMTPPlanner,
 }
+
+NAME_SEPARATORS = ",:="  # the command line's policy specs split on these (name:key=value,...)
+
+
+def register(name: str, cls: type[Policy], *, replace: bool = False) -> None:
+    """Add ``cls`` under ``name``: ``make``, ``available`` and ``restaurant-marl evaluate`` / ``render``
+    then run it like a built-in policy. A name already taken is refused unless ``replace=True``,
+    so a built-in is never shadowed by accident; registering the same class again is a no-op."""
+    owner = "policies.register"
+    if not isinstance(name, str) or not name or any(c in NAME_SEPARATORS or c.isspace() for c in name):
+        fail(owner, "name", name, f"a non-empty str without whitespace or any of {' '.join(NAME_SEPARATORS)} "
+             "(they separate the command line's policy specs)")
+    if not (isinstance(cls, type) and issubclass(cls, Policy)):
+        fail(owner, "cls", cls, "a subclass of policies.Policy")
+    if list(inspect.signature(cls.__init__).parameters)[1:2] != ["config"]:
+        fail(owner, "cls", cls, "a Policy whose __init__ takes config first (make calls cls(config, **kwargs))")
+    if not check_flag(owner, "replace", replace) and REGISTRY.get(name, cls) is not cls:
+        fail(owner, "name", name, f"a name not yet taken (it is {REGISTRY[name].__qualname__}'s); pass "
+             "replace=True to replace it")
+    REGISTRY[name] = cls
 
 
 def available(config: RestaurantConfig | None = None) -> dict[str, dict[str, Any]]:

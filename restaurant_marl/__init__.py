@@ -9,7 +9,7 @@ from .actions import NOOP, IllegalActionError, action_mask, action_name, decode_
 from .belief import BeliefModel, BeliefState, BeliefStep, TableBelief, TableOutcome
 from .codes import Kind, Request, Tick
 from .config import RestaurantConfig
-from .coordinator import Coordinator, StepResult
+from .coordinator import Coordinator, CoordinatorState, StepResult
 from .table import OBS_FIELDS, STATE_FIELDS, TableModel
 from .aec_env import env, raw_env
 from .parallel_env import parallel_env
@@ -22,7 +22,7 @@ __version__ = "0.1.0"
 register_envs()
 
 __all__ = [
-    "RestaurantConfig", "Coordinator", "StepResult", "BeliefModel", "BeliefState", "BeliefStep",
+    "RestaurantConfig", "Coordinator", "CoordinatorState", "StepResult", "BeliefModel", "BeliefState", "BeliefStep",
     "TableBelief", "TableOutcome", "TableModel", "Tick", "Kind", "Request", "NOOP", "IllegalActionError",
     "encode_action", "decode_action", "action_name", "action_mask", "STATE_FIELDS", "OBS_FIELDS",
     "env", "raw_env", "parallel_env", "RobotEnv", "ENV_ID", "save_gif",

@@ -4,10 +4,16 @@ It owns the true state (hidden ``sat`` included), the robot's exact belief, the
 tick counter and the random generator; every rule it applies comes from
 :mod:`restaurant_marl.table` (one table's tick, arrivals) and :mod:`restaurant_marl.belief`
 (the belief update). The environments are thin adapters around it.
+
+Sample-based planners simulate on copies of it: ``get_state`` / ``set_state`` snapshot and
+restore everything but the generator, and ``clone`` gives a copy a generator of its own. A
+``copy.deepcopy`` copies the generator too, so it replays the real episode's future draws: a
+planner simulating on it would see the future.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping, NamedTuple
 
@@ -19,9 +25,9 @@ from .codes import Kind, Tick, tick_of
 from .config import RestaurantConfig, check_config
 from .robot import goto_duration, goto_reward
 from .table import EMPTY, STATE_FIELDS, TableModel
-from .validate import check_int
+from .validate import check_int, fail
 
-__all__ = ["Coordinator", "StepResult"]
+__all__ = ["Coordinator", "CoordinatorState", "StepResult"]
 
 
 class StepResult(NamedTuple):
@@ -45,6 +51,31 @@ class StepResult(NamedTuple):
     waiting_penalty: float = 0.0
 
 
+@dataclass(frozen=True)
+class CoordinatorState:
+    """A coordinator's episode, all but the generator: immutable, hashable, equal for equal states.
+
+    ``sats`` are the tables' true (hidden) satisfactions and ``beliefs`` the robot's exact beliefs,
+    whose ``obs`` are the observed variables (M2, M12, B1), so ``sats[i]`` with ``beliefs[i].obs``
+    is table i's true state. ``config`` is the config it was taken under: ``set_state`` refuses a
+    snapshot of another restaurant.
+    """
+
+    config: RestaurantConfig
+    robot: tuple[int, int]
+    sats: tuple[int, ...]
+    beliefs: tuple[TableBelief, ...]
+    tick: int
+    terminated: bool
+    truncated: bool
+    readings: tuple[int, ...]
+
+    @property
+    def belief_state(self) -> BeliefState:
+        """The joint belief of this state (B2), as ``Coordinator.belief_state()`` gives it."""
+        return BeliefState(self.robot, self.beliefs)
+
+
 class Coordinator:
     """The agent POMDP simulated: ``reset``, ``action_mask``, ``step``, beliefs and true state."""
 
@@ -57,8 +88,7 @@ class Coordinator:
     # -- episode control ---------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
         """Start an episode (M3). A seed re-seeds; without one the generator carries on."""
-        if seed is not None:
-            seed = check_int("Coordinator", "seed", seed, 0, allowed="None or an int >= 0")
+        seed = _check_seed(seed)
         if seed is not None or not hasattr(self, "_rng"):
             self._rng = np.random.default_rng(seed)
         n = self.config.n_tables
@@ -69,6 +99,42 @@ class Coordinator:
         self._terminated = False
         self._truncated = False
         self._readings = [-1] * n
+
+    # -- state snapshots (for planners that simulate) --------------------------------------
+    def get_state(self) -> CoordinatorState:
+        """Everything but the generator, as an immutable snapshot that ``set_state`` restores."""
+        return CoordinatorState(self.config, self._robot, tuple(self._sat), tuple(self._beliefs), self._tick,
+                                self._terminated, self._truncated, tuple(self._readings))
+
+    def set_state(self, state: CoordinatorState) -> None:
+        """Restore a snapshot from ``get_state`` of a coordinator with this config. The generator is
+        untouched: what follows is drawn from this coordinator's own stream, not the snapshot's."""
+        if not isinstance(state, CoordinatorState):
+            fail("Coordinator", "state", state, "a CoordinatorState from Coordinator.get_state()")
+        if state.config != self.config:
+            raise ValueError(f"Coordinator.state is invalid: it was taken under another config "
+                             f"({_differences(state.config, self.config)}); allowed a snapshot of a "
+                             "coordinator with this coordinator's config")
+        self._robot, self._tick = state.robot, state.tick
+        self._sat, self._beliefs, self._readings = list(state.sats), list(state.beliefs), list(state.readings)
+        self._terminated, self._truncated = state.terminated, state.truncated
+
+    def clone(self, seed: int | None = None) -> Coordinator:
+        """A coordinator of this config in this state, with an independent generator of its own.
+
+        ``seed`` given: ``np.random.default_rng(seed)``. ``None``: a child of this coordinator's
+        generator (``Generator.spawn``), so clones are reproducible from the parent's seed (E2),
+        each clone gets another child, and none replays the parent's future draws, which cloning
+        leaves as they were. (``copy.deepcopy`` would replay them: a planner would see the future.)
+        The clone shares no episode state with this one; it shares the config and the table model,
+        whose memo of transitions depends on the config alone.
+        """
+        seed = _check_seed(seed)
+        twin = type(self).__new__(type(self))  # not __init__: its reset would draw initial sats
+        twin.config, twin.table_model, twin._new_belief = self.config, self.table_model, self._new_belief
+        twin._rng = self._rng.spawn(1)[0] if seed is None else np.random.default_rng(seed)
+        twin.set_state(self.get_state())
+        return twin
 
     @property
     def rng(self) -> np.random.Generator:
@@ -208,3 +274,13 @@ class Coordinator:
         self._readings[i] = z
         b = self._beliefs[i]
         self._beliefs[i] = TableBelief(b.obs, posterior(self.table_model, b.sat, z))
+
+
+def _check_seed(seed: int | None) -> int | None:
+    return None if seed is None else check_int("Coordinator", "seed", seed, 0, allowed="None or an int >= 0")
+
+
+def _differences(theirs: RestaurantConfig, ours: RestaurantConfig, shown: int = 3) -> str:
+    """The first fields in which two configs differ, as ``field=theirs (here ours)``."""
+    names = [n for n in RestaurantConfig.field_names() if getattr(theirs, n) != getattr(ours, n)]
+    return ", ".join(f"{n}={getattr(theirs, n)!r} (here {getattr(ours, n)!r})" for n in names[:shown])

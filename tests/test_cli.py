@@ -322,3 +322,65 @@ def test_time_budget_reaches_the_planners(tmp_path):
     assert report["policy_parameters"]["mtp"]["time_budget"] == 0.01 and "time_budget" not in \
         report["policy_parameters"]["fcfs"]
     _refused(run(*args, "--time-budget", 0, "--out", tmp_path / "c"), r"mtp\.time_budget=0")
+
+
+# -- policy specs: name[:key=value...] ---------------------------------------------------------
+def test_specs_of_one_policy_are_rows_with_their_own_parameters(tmp_path):
+    specs = ["fcfs", "mtp:horizon=2", "mtp:horizon=3"]
+    out = run("evaluate", "--tables", 2, "--episodes", 2, "--policies", ",".join(specs), "--out", tmp_path)
+    assert out.returncode == 0, out.stderr
+    report = json.loads((tmp_path / "results.json").read_text())
+    assert list(report["policies"]) == list(report["policy_parameters"]) == specs
+    assert [report["policy_parameters"][s].get("horizon") for s in specs] == [None, 2, 3]
+    assert list(report["paired_differences"]) == ["mtp:horizon=2 - fcfs", "mtp:horizon=3 - fcfs",
+                                                  "mtp:horizon=3 - mtp:horizon=2"]
+    assert [r["policy"] for r in rows(tmp_path / "episodes.csv")] == [s for s in specs for _ in range(2)]
+    assert re.search(r"^mtp:horizon=3 +2 ", out.stdout, re.M) and "paired mtp:horizon=3 - mtp:horizon=2" in out.stdout
+
+
+def test_a_specs_own_keys_override_the_command_line_defaults(tmp_path):
+    out = run("evaluate", "--tables", 2, "--episodes", 1, "--horizon", 2, "--quiet", "--out", tmp_path,
+              "--policies", "mtp, mtp:horizon=3:discount=0.9, mtp-adaptive:time_budget=0.5")
+    assert out.returncode == 0, out.stderr
+    report = json.loads((tmp_path / "results.json").read_text())
+    assert report["policy_parameters"] == {
+        "mtp": {"discount": 0.95, "horizon": 2},
+        "mtp:horizon=3:discount=0.9": {"discount": 0.9, "horizon": 3},
+        "mtp-adaptive:time_budget=0.5": {"discount": 0.95, "horizon": 2, "time_budget": 0.5}}
+    assert report["discount"] == 0.95  # returns are still discounted by --discount
+
+
+@pytest.mark.parametrize("spec,message", [
+    ("fcfs,mtp:horizon=2,mtp:horizon=2", "names mtp:horizon=2 more than once"),
+    ("mtp:horizon=2:discount=0.9,mtp:discount=0.9: horizon=2",
+     "names mtp:horizon=2:discount=0.9 and mtp:discount=0.9: horizon=2 more than once"),
+    ("fcfs,,mtp:horizon=2", "has an empty name"),
+    (":horizon=2", "policy spec ':horizon=2' has an empty name"),
+    ("mtp:horizon", "policy spec 'mtp:horizon': 'horizon' is not key=value"),
+    ("mtp:", "policy spec 'mtp:': '' is not key=value"),
+    ("mtp:=3", "policy spec 'mtp:=3': '=3' is not key=value"),
+    ("mtp:horizon=2:horizon=3", "policy spec 'mtp:horizon=2:horizon=3' gives horizon more than once"),
+    ("mtp:horizon={}", r"policy spec 'mtp:horizon=\{\}': horizon=\{\} is not a number"),
+    ("mtp:hrizon=3", r"policy 'mtp:hrizon=3': policy 'mtp' has no parameter\(s\) \['hrizon'\]"),
+    ("fcfs:horizon=3", r"policy 'fcfs:horizon=3': policy 'fcfs' has no parameter\(s\) \['horizon'\]"),
+    ("mtp:horizon=0", r"policy 'mtp:horizon=0': mtp\.horizon=0 is invalid"),
+    ("mtp:horizon=abc", r"policy 'mtp:horizon=abc': mtp\.horizon='abc' is invalid"),
+    ("mtp:horizon=2.0", r"policy 'mtp:horizon=2.0': mtp\.horizon=2\.0 is invalid"),
+    ("oracle:depth=1", "policy 'oracle:depth=1': unknown policy 'oracle'"),
+])
+def test_bad_policy_specs_exit_2_before_any_episode(tmp_path, capsys, spec, message):
+    import policies.lab.cli as cli
+    assert cli.main(["evaluate", "--tables", "2", "--episodes", "1", "--policies", spec,
+                     "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "usage:" in err and re.search(message, err), err
+    assert not (tmp_path / "o").exists()
+
+
+def test_render_takes_a_spec(tmp_path, capsys):
+    import policies.lab.cli as cli
+    gif = tmp_path / "ep.gif"
+    args = ["render", "--tables", "2", "--max-frames", "4", "--out", str(gif), "--policy"]
+    assert cli.main(args + ["mtp:horizon=0"]) == 2 and not gif.exists()
+    assert "policy 'mtp:horizon=0': mtp.horizon=0 is invalid" in capsys.readouterr().err
+    assert cli.main(args + ["mtp:horizon=2"]) == 0 and gif.exists()

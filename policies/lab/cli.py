@@ -1,16 +1,20 @@
 """The ``restaurant-marl`` command: ``evaluate``, ``render``, ``policies``.
 
-    restaurant-marl evaluate [--tables N] [--config scenario.toml] [--policies a,b,c] [--episodes E]
+    restaurant-marl evaluate [--tables N] [--config scenario.toml] [--policies SPEC,SPEC,...] [--episodes E]
                              [--seed S] [--horizon H] [--discount G] [--workers W] [--out DIR]
                              [--trace] [--quiet]
-    restaurant-marl render --policy P [--seed S] [--tables N] [--config scenario.toml] [--horizon H]
+    restaurant-marl render --policy SPEC [--seed S] [--tables N] [--config scenario.toml] [--horizon H]
                            [--fps F] --out episode.gif
     restaurant-marl policies [--tables N] [--config scenario.toml]
 
+A policy is a spec, ``name[:key=value[:key=value...]]`` (:mod:`policies.lab.specs`): ``--policies
+fcfs,mtp:horizon=6,mtp:horizon=10`` compares three, each its own row, labelled by its spec;
+``--horizon``, ``--discount`` and ``--time-budget`` are defaults a spec's own key overrides.
+
 Every argument is checked, and every policy built once, before any episode runs: a bad command
-line, scenario or output path prints the usage and a message naming it, exit status 2, never a
-traceback. Outputs are renamed into place only when complete, under a lock on the output folder,
-and an evaluation's folder holds only that run's files (:mod:`policies.lab.outputs`).
+line, spec, scenario or output path prints the usage and a message naming it, exit status 2,
+never a traceback. Outputs are renamed into place only when complete, under a lock on the output
+folder, and an evaluation's folder holds only that run's files (:mod:`policies.lab.outputs`).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from . import evaluate as ev
 from . import report
 from .outputs import OutputError, OutputLock, prepare_output_dir, remove_stale, write_all
 from .scenario import ScenarioError, load_config
+from .specs import PolicySpec, parse_spec, parse_specs
 
 DEFAULT_POLICIES = "fcfs,greedy,mtp"
 EVALUATE_OUTPUTS = ("results.json", "episodes.csv", "trace.csv", "comparison.png")
@@ -45,8 +50,8 @@ class EvaluateRun:
     """A checked ``evaluate`` command line: everything the run needs."""
 
     config: RestaurantConfig
-    names: list[str]
-    params: dict[str, dict[str, Any]]
+    names: list[str]  # the specs as given: the results' labels
+    params: dict[str, dict[str, Any]]  # per spec, what it is built with
     episodes: int
     seed: int
     discount: float
@@ -61,7 +66,7 @@ class RenderRun:
     """A checked ``render`` command line."""
 
     config: RestaurantConfig
-    policy: str
+    policy: str  # the registered name
     params: dict[str, Any]
     seed: int
     fps: int
@@ -77,7 +82,10 @@ def _parser() -> argparse.ArgumentParser:
                                          "episodes.csv and comparison.png")
     e.set_defaults(command_parser=e)  # a usage error prints this command's usage
     _config_args(e)
-    e.add_argument("--policies", default=DEFAULT_POLICIES, help=f"comma-separated names (default {DEFAULT_POLICIES})")
+    e.add_argument("--policies", default=DEFAULT_POLICIES,
+                   help="comma-separated specs name[:key=value...], e.g. fcfs,mtp:horizon=6,mtp:horizon=10: each "
+                        "its own row; a spec's keys override --horizon, --discount, --time-budget "
+                        f"(default {DEFAULT_POLICIES})")
     e.add_argument("--episodes", type=int, default=100, help="episodes per policy (default 100)")
     e.add_argument("--seed", type=int, default=0, help="episode k uses seed S + k for every policy (default 0)")
     e.add_argument("--horizon", type=int, default=None, help="planners' horizon in ticks (default: each planner's own)")
@@ -93,7 +101,8 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="draw one episode of a policy as a GIF")
     r.set_defaults(command_parser=r)
     _config_args(r)
-    r.add_argument("--policy", required=True, help="policy name (see `restaurant-marl policies`)")
+    r.add_argument("--policy", required=True,
+                   help="a policy spec name[:key=value...], e.g. mtp:horizon=6 (see `restaurant-marl policies`)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--horizon", type=int, default=None)
     r.add_argument("--time-budget", type=float, default=None, help="planners' seconds per decision")
@@ -120,10 +129,11 @@ def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
     if not 0 < args.discount <= 1:
         raise UsageError(f"--discount {args.discount} must be in (0, 1]")
     config = _config(args)
-    names = _policy_names(args.policies)
-    params = {name: _built(name, config, args.horizon, args.discount, args.time_budget) for name in names}
+    defaults = {"discount": args.discount, "horizon": args.horizon, "time_budget": args.time_budget}
+    specs = _specs(parse_specs, args.policies)
+    params = {spec.label: _built(spec, config, defaults) for spec in specs}
     _horizon(args.horizon)
-    return EvaluateRun(config, names, params, args.episodes, args.seed, args.discount, _capped(args.workers),
+    return EvaluateRun(config, list(params), params, args.episodes, args.seed, args.discount, _capped(args.workers),
                        Path(args.out), args.trace, args.quiet)
 
 
@@ -142,13 +152,14 @@ def _validated_render(args: argparse.Namespace) -> RenderRun:
     except OSError as err:  # a name too long, a loop of links
         raise UsageError(f"--out {out}: {err.strerror or err}") from None
     config = _config(args)
-    params = _built(args.policy, config, args.horizon, 0.95, args.time_budget)
+    spec = _specs(parse_spec, args.policy)
+    params = _built(spec, config, {"discount": 0.95, "horizon": args.horizon, "time_budget": args.time_budget})
     _horizon(args.horizon)
     try:
         check_render_mode("rgb_array", config)
     except ValueError as err:
         raise UsageError(str(err)) from None
-    return RenderRun(config, args.policy, params, args.seed, args.fps, out, args.max_frames)
+    return RenderRun(config, spec.name, params, args.seed, args.fps, out, args.max_frames)
 
 
 def _at_least(flag: str, value: int, minimum: int) -> None:
@@ -170,30 +181,26 @@ def _config(args: argparse.Namespace) -> RestaurantConfig:
         raise UsageError(str(err)) from None
 
 
-def _policy_names(text: str) -> list[str]:
-    """The ``--policies`` names, each once: an empty name or a repeat is a typo, not a request."""
-    names = [n.strip() for n in text.split(",")]
-    if not any(names):
-        raise UsageError("--policies needs at least one name")
-    if "" in names:
-        raise UsageError(f"--policies {text!r} has an empty name (two commas, or one at an end)")
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise UsageError(f"--policies {text!r} names {', '.join(repeated)} more than once")
-    return names
-
-
-def _built(name: str, config: RestaurantConfig, horizon: int | None, discount: float,
-           time_budget: float | None = None) -> dict[str, Any]:
-    """The parameters ``name`` takes from the command line, after building it once with them:
-    a name or a value the library refuses stops the run before its first episode."""
-    accepted = policies.available(config).get(name, {"parameters": {}})["parameters"]
-    given = (("discount", discount), ("horizon", horizon), ("time_budget", time_budget))
-    params = {key: value for key, value in given if key in accepted and value is not None}
+def _specs(parse: Callable[[str], Any], text: str) -> Any:
+    """``parse(text)``, a malformed spec (empty, repeated, a key without '=') as a usage error."""
     try:
-        policies.make(name, config, **params)
+        return parse(text)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def _built(spec: PolicySpec, config: RestaurantConfig, defaults: dict[str, Any]) -> dict[str, Any]:
+    """The parameters ``spec`` is built with: the command line's ``defaults`` that its policy takes,
+    overridden by the spec's own keys, after building it once with them: a name, a parameter or
+    a value the library refuses stops the run before its first episode."""
+    accepted = policies.available(config).get(spec.name, {"parameters": {}})["parameters"]
+    params = {key: value for key, value in defaults.items() if key in accepted and value is not None}
+    params.update(spec.params)
+    try:
+        policies.make(spec.name, config, **params)
     except (ValueError, TypeError) as err:
-        raise UsageError(f"policy {name!r}: {err}" if name in policies.REGISTRY else str(err)) from None
+        known = spec.name in policies.REGISTRY or spec.label != spec.name
+        raise UsageError(f"policy {spec.label!r}: {err}" if known else str(err)) from None
     return params
 
 

@@ -6,6 +6,10 @@ a bounded window (at most ``2 * workers`` submitted ahead), so a million episode
 memory as tasks; results come back in task order (policy as named, then seed), so
 ``workers=1`` and ``workers=W`` give the same rows. Policies act through ``Policy.act`` on the
 robot's observation, as in the envs.
+
+A policy is named by a spec, ``name[:key=value...]`` (:mod:`policies.lab.specs`), whose text
+labels its results. A task carries the policy's class, which pickles by reference, so a worker
+started with "spawn" (where the user's ``policies.register`` never ran) registers it itself.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from restaurant_marl.rewards import discounted
 from restaurant_marl.spaces import robot_observation
 from restaurant_marl.table import REQUEST
 
+from .specs import parse_spec
 from .stats import summary
 
 __all__ = ["EpisodeResult", "Task", "episode_tasks", "run_episode", "iter_results", "run_tasks", "evaluate",
@@ -33,7 +38,11 @@ __all__ = ["EpisodeResult", "Task", "episode_tasks", "run_episode", "iter_result
 
 @dataclass(frozen=True)
 class Task:
-    """One episode to run: everything a worker process needs, picklable."""
+    """One episode to run: everything a worker process needs, picklable.
+
+    ``policy`` labels the results (a spec's text); ``name`` is the registered name it builds
+    (default: ``policy``) and ``cls`` the class registered under it, if any.
+    """
 
     config: RestaurantConfig
     policy: str
@@ -41,6 +50,8 @@ class Task:
     seed: int
     discount: float
     trace: bool = False
+    name: str = ""
+    cls: type[policies.Policy] | None = None
 
 
 @dataclass(slots=True)
@@ -75,7 +86,7 @@ def run_episode(task: Task) -> EpisodeResult:
     """One seeded episode of one policy on the coordinator, timing every decision."""
     cfg = task.config
     coord = Coordinator(cfg, seed=task.seed)
-    policy = policies.make(task.policy, cfg, **dict(task.params))
+    policy = _policy(task)
     policy.reset(seed=task.seed)
     g = task.discount
     disc = total = penalty = 0.0
@@ -101,6 +112,15 @@ def run_episode(task: Task) -> EpisodeResult:
                          tuple(leave), penalty, np.asarray(seconds, dtype=np.float32), trace)
 
 
+def _policy(task: Task) -> policies.Policy:
+    """The task's policy, built here: a class the parent registered and this process does not
+    know (a "spawn" worker), or knows under another class, is registered first."""
+    name = task.name or task.policy
+    if task.cls is not None and policies.REGISTRY.get(name) is not task.cls:
+        policies.register(name, task.cls, replace=True)
+    return policies.make(name, task.config, **dict(task.params))
+
+
 def _trace_row(coord: Coordinator, tick0: int, action: int, result) -> dict[str, Any]:
     row = {"tick": tick0, "action": action, "action_name": action_name(coord.config, action),
            "ticks": result.ticks, "reward": result.reward, "reading": result.reading,
@@ -114,12 +134,17 @@ def _trace_row(coord: Coordinator, tick0: int, action: int, result) -> dict[str,
 def episode_tasks(config: RestaurantConfig, names: Iterable[str], episodes: int, seed: int = 0,
                   discount: float = 0.95, params: dict[str, dict[str, Any]] | None = None,
                   trace: bool = False) -> Iterator[Task]:
-    """The tasks of a paired evaluation, one at a time: policy by policy, seeds ascending."""
+    """The tasks of a paired evaluation, one at a time: policy by policy, seeds ascending.
+
+    ``names`` are specs (``mtp:horizon=6``); ``params[spec]`` are defaults its own keys override.
+    """
     params = params or {}
-    for name in names:
-        frozen = tuple(sorted(params.get(name, {}).items()))
+    for label in names:
+        spec = parse_spec(label)
+        frozen = tuple(sorted({**params.get(label, {}), **dict(spec.params)}.items()))
+        cls = policies.REGISTRY.get(spec.name)
         for k in range(episodes):
-            yield Task(config, name, frozen, seed + k, discount, trace)
+            yield Task(config, label, frozen, seed + k, discount, trace, spec.name, cls)
 
 
 def _windowed(executor: Executor, tasks: Iterable[Task], window: int) -> Iterator[EpisodeResult]:
@@ -197,6 +222,6 @@ def paired_difference(results: list[EpisodeResult], a: str, b: str) -> dict[str,
 def evaluate(config: RestaurantConfig, names: list[str], episodes: int, seed: int = 0, discount: float = 0.95,
              params: dict[str, dict[str, Any]] | None = None, workers: int = 1, trace: bool = False,
              executor: Executor | None = None, progress=None) -> list[EpisodeResult]:
-    """Every policy on episodes ``seed .. seed + episodes - 1`` (paired seeds), in that order."""
+    """Every policy spec in ``names`` on episodes ``seed .. seed + episodes - 1`` (paired seeds), in that order."""
     tasks = episode_tasks(config, names, episodes, seed, discount, params, trace)
     return run_tasks(tasks, workers, executor, progress)

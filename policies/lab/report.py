@@ -2,7 +2,8 @@
 
 results.json is strict JSON: a statistic that does not exist (the confidence interval of one
 episode) is ``null``, never ``NaN``, which standard parsers refuse. Its ``schema`` entry says
-what each group of fields holds, so the file explains itself.
+what each group of fields holds, so the file explains itself. Policies are keyed by their spec
+(``mtp:horizon=6``, or a bare name), as given on the command line.
 """
 
 from __future__ import annotations
@@ -23,12 +24,13 @@ __all__ = ["SCHEMA", "make_report", "differences", "results_json", "write_csv", 
 SCHEMA: dict[str, Any] = {
     "version": 1,
     "config": "the RestaurantConfig fields of the restaurant every episode ran in",
-    "episodes": "episodes per policy",
+    "episodes": "episodes per policy spec",
     "seed": "episode k used seed + k for every policy (paired seeds: the same customers' luck)",
     "discount": "the per-tick discount of discounted_return, also given to the planners",
-    "policy_parameters": "the keyword arguments each policy was built with; the rest at their defaults",
+    "policy_parameters": "per policy spec (name[:key=value...]), the keyword arguments it was built with; the "
+                         "rest at their defaults",
     "versions": "the software and platform that produced this file",
-    "policies": "per policy: {mean, std, ci95, n} of discounted_return, return, ticks and decisions, "
+    "policies": "per policy spec: {mean, std, ci95, n} of discounted_return, return, ticks and decisions, "
                 "ci95 the 95% Student-t interval of the mean; std null and ci95 [null, null] with fewer than 2 "
                 "episodes; "
                 "decision_seconds {mean, p50, p95, max}, measured on this machine",
@@ -85,15 +87,16 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def format_table(summary: dict[str, Any], diffs: dict[str, Any], discount: float) -> str:
-    lines = [f"{'policy':<14} {'episodes':>8} {'discounted return (95% CI)':>34} {'return':>10} {'ticks':>6} "
+    width = max([14, *(len(name) + 1 for name in summary)])  # a spec may be longer than a name
+    lines = [f"{'policy':<{width}} {'episodes':>8} {'discounted return (95% CI)':>34} {'return':>10} {'ticks':>6} "
              f"{'s/decision':>11} {'p95 s':>8} {'leave sat':>9}"]
     for name, s in summary.items():
         d = s["discounted_return"]
         ci = f"{d['mean']:10.1f} [{d['ci95'][0]:9.1f}, {d['ci95'][1]:9.1f}]"
         sat = s["mean_leave_satisfaction"]
-        lines.append(f"{name:<14} {s['episodes']:>8} {ci:>34} {s['return']['mean']:>10.1f} {s['ticks']['mean']:>6.1f} "
-                     f"{s['decision_seconds']['mean']:>11.5f} {s['decision_seconds']['p95']:>8.4f} "
-                     f"{'-' if sat is None else f'{sat:.2f}':>9}")
+        lines.append(f"{name:<{width}} {s['episodes']:>8} {ci:>34} {s['return']['mean']:>10.1f} "
+                     f"{s['ticks']['mean']:>6.1f} {s['decision_seconds']['mean']:>11.5f} "
+                     f"{s['decision_seconds']['p95']:>8.4f} {'-' if sat is None else f'{sat:.2f}':>9}")
     for label, d in diffs.items():
         lines.append(f"paired {label}: {d['mean']:.1f}, 95% CI [{d['ci95'][0]:.1f}, {d['ci95'][1]:.1f}] "
                      f"over {d['n']} seeds (discount {discount})")
@@ -123,6 +126,10 @@ def plot(path: Path, summary: dict[str, Any]) -> None:
         right.set_yscale("log")
         right.set_ylabel("seconds per decision (mean, log)")
         right.set_title("decision time")
+        if max(map(len, names)) > 8:  # specs: slanted, so long labels do not overlap
+            for axis in (left, right):
+                axis.tick_params(axis="x", labelrotation=30)
+                plt.setp(axis.get_xticklabels(), ha="right")
         fig.tight_layout()
         fig.savefig(path, dpi=100, format="png")
     finally:
