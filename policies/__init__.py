@@ -1,8 +1,9 @@
-"""Policies and planners for restaurant-marl: baselines, the exhaustive reference, MTP.
+"""Policies and planners for restaurant-marl: baselines, the exhaustive reference, MTP, POMCP.
 
 ``policies.make(name, config, **kwargs)`` builds any of them by name; ``policies.available()``
 lists them with their parameters; ``policies.register(name, cls)`` adds one of your own, which
-``make``, ``available`` and the ``restaurant-marl`` command then run like the built-in ones. This
+``make``, ``available`` and the ``restaurant-marl`` command then run like the built-in ones.
+``policies.value_bounds(config, belief)`` bounds the best possible rest of an episode. This
 package imports :mod:`restaurant_marl`, never the reverse.
 """
 
@@ -19,9 +20,12 @@ from .baselines import FCFSPolicy, GreedyPolicy, RandomPolicy
 from .exhaustive import ExhaustivePlanner
 from .mtp import MTPPlanner
 from .adaptive import AdaptiveMTPPlanner
+from .pomcp import PomcpPlanner  # imports pomdp_py only when one is built (pip install ".[pomdp]")
+from .value_bounds import Bounds, value_bounds
 
-__all__ = ["make", "available", "register", "Policy", "Planner", "PlanResult", "RandomPolicy", "FCFSPolicy",
-           "GreedyPolicy", "ExhaustivePlanner", "MTPPlanner", "AdaptiveMTPPlanner", "REGISTRY"]
+__all__ = ["make", "available", "register", "value_bounds", "Bounds", "Policy", "Planner", "PlanResult",
+           "RandomPolicy", "FCFSPolicy", "GreedyPolicy", "ExhaustivePlanner", "MTPPlanner", "AdaptiveMTPPlanner",
+           "PomcpPlanner", "REGISTRY"]
 
 REGISTRY: dict[str, type[Policy]] = {
     "random": RandomPolicy,
@@ -30,6 +34,7 @@ REGISTRY: dict[str, type[Policy]] = {
     "exhaustive": ExhaustivePlanner,
     "mtp": MTPPlanner,
     "mtp-adaptive": AdaptiveMTPPlanner,
+    "pomcp": PomcpPlanner,
 }
 
 NAME_SEPARATORS = ",:="  # the command line's policy specs split on these (name:key=value,...)
