@@ -21,7 +21,8 @@ from restaurant_marl import NOOP, BeliefModel, BeliefState, RestaurantConfig, ac
 from restaurant_marl.observation import robot_obs_length
 from restaurant_marl.rewards import discounted
 from restaurant_marl.tracker import BeliefTracker
-from restaurant_marl.validate import check_int, check_real, fail, is_real
+from restaurant_marl.config import check_config
+from restaurant_marl.validate import check_int, check_real, check_seed, fail, is_real
 
 from .budget import PlannerTimeout
 from .table_values import TableValues
@@ -80,31 +81,22 @@ def best_action(q_values: dict[int, float]) -> int:
     return min(a for a, q in q_values.items() if q >= top - tie_tolerance(top))
 
 
-def _check_config(owner: str, config: Any) -> None:
-    if not isinstance(config, RestaurantConfig):
-        fail(owner, "config", config, "a RestaurantConfig")
-
-
-def _check_seed(owner: str, seed: Any) -> int | None:
-    return None if seed is None else check_int(owner, "seed", seed, 0, allowed="None or an int >= 0")
-
-
 class Policy:
     """Base class: belief tracking from observations, and ``act`` built on ``act_belief``."""
 
     name = "policy"
 
     def __init__(self, config: RestaurantConfig, seed: int | None = None) -> None:
-        _check_config(self.name, config)
+        check_config(self.name, config)
         self.config = config
         self.model = BeliefModel(config)
         self.tracker = BeliefTracker(config, self.model)
-        self._seed = _check_seed(self.name, seed)
+        self._seed = check_seed(self.name, seed)
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
         """Start an episode: the belief goes back to the initial one; a seed re-seeds."""
-        seed = _check_seed(self.name, seed)
+        seed = check_seed(self.name, seed)
         if seed is not None or not hasattr(self, "rng"):
             self.rng = np.random.default_rng(seed if seed is not None else self._seed)
         self.tracker.reset()
@@ -162,7 +154,7 @@ class Planner(Policy):
 
     def __init__(self, config: RestaurantConfig, horizon: int | None = None, discount: float = 0.95,
                  time_budget: float | None = None, seed: int | None = None) -> None:
-        _check_config(self.name, config)
+        check_config(self.name, config)
         self.discount = check_real(self.name, "discount", discount, 0.0, 1.0, "a number in (0, 1]", low_open=True)
         if time_budget is not None and not (is_real(time_budget) and time_budget > 0):
             fail(self.name, "time_budget", time_budget, "None or a number of seconds > 0")

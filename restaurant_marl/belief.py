@@ -20,7 +20,7 @@ from .actions import action_mask, decode_action
 from .codes import Kind, Request, Tick, tick_of
 from .config import RestaurantConfig, check_config
 from .robot import goto_duration, goto_reward
-from .table import NEW_PARTY, REQUEST, TableModel, Transition
+from .table import NEW_PARTY, REQUEST, TableModel, Transition, obs_highs
 from .validate import is_int, is_real
 
 __all__ = ["TableBelief", "BeliefState", "TableOutcome", "BeliefStep", "BeliefModel",
@@ -152,7 +152,7 @@ class BeliefModel:
         cfg = self.config
         if not isinstance(tb, TableBelief):
             return f"{tb!r} is not a TableBelief"
-        highs = (3, 3, 2, len(Request) - 1, 1, cfg.time_max, cfg.time_max, cfg.time_max)
+        highs = obs_highs(cfg)
         obs = tb.obs
         if not (isinstance(obs, tuple) and len(obs) == len(highs)
                 and all(is_int(v) and 0 <= v <= hi for v, hi in zip(obs, highs))):

@@ -194,7 +194,7 @@ class RestaurantConfig:
         A decision sums ``n_tables`` tables over up to 3 ticks, an episode runs ``max_ticks`` ticks
         (plus a last GOTO's 2), so the bound is ``n_tables * (max_ticks + 2) * largest |tick reward|``.
         """
-        log_penalty = log_largest_penalty(self.penalty_bases, min(self.penalty_time_cap, self.time_max))
+        log_penalty = self._log_largest_penalty()
         if log_penalty > _LOG_FLOAT_LIMIT - math.log(self.n_tables * 3):
             name = "penalty_time_cap" if self.penalty_time_cap > 10 else "penalty_bases"
             _fail(name, getattr(self, name),
@@ -209,9 +209,11 @@ class RestaurantConfig:
     # -- derived quantities ---------------------------------------------------------------
     def log_largest_tick_reward(self) -> float:
         """``log`` of a bound on any one table's ``|reward|`` in a tick (M11), or of the M15 penalty."""
-        log_penalty = log_largest_penalty(self.penalty_bases, min(self.penalty_time_cap, self.time_max))
-        return max(log_penalty, math.log(max_serve_reward(self.sat_max)), math.log(self.dist_max / 3.0 + 1.0),
+        return max(self._log_largest_penalty(), math.log(max_serve_reward(self.sat_max)), math.log(self.dist_max / 3.0 + 1.0),
                    math.log(abs(self.illegal_reward) + 1.0))
+
+    def _log_largest_penalty(self) -> float:
+        return log_largest_penalty(self.penalty_bases, min(self.penalty_time_cap, self.time_max))
 
     @property
     def n_kinds(self) -> int:

@@ -25,7 +25,7 @@ from .codes import Kind, Tick, tick_of
 from .config import RestaurantConfig, check_config
 from .robot import goto_duration, goto_reward
 from .table import EMPTY, STATE_FIELDS, TableModel
-from .validate import check_int, fail
+from .validate import check_seed, fail
 
 __all__ = ["Coordinator", "CoordinatorState", "StepResult"]
 
@@ -88,7 +88,7 @@ class Coordinator:
     # -- episode control ---------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
         """Start an episode (M3). A seed re-seeds; without one the generator carries on."""
-        seed = _check_seed(seed)
+        seed = check_seed("Coordinator", seed)
         if seed is not None or not hasattr(self, "_rng"):
             self._rng = np.random.default_rng(seed)
         n = self.config.n_tables
@@ -129,7 +129,7 @@ class Coordinator:
         The clone shares no episode state with this one; it shares the config and the table model,
         whose memo of transitions depends on the config alone.
         """
-        seed = _check_seed(seed)
+        seed = check_seed("Coordinator", seed)
         twin = type(self).__new__(type(self))  # not __init__: its reset would draw initial sats
         twin.config, twin.table_model, twin._new_belief = self.config, self.table_model, self._new_belief
         twin._rng = self._rng.spawn(1)[0] if seed is None else np.random.default_rng(seed)
@@ -274,10 +274,6 @@ class Coordinator:
         self._readings[i] = z
         b = self._beliefs[i]
         self._beliefs[i] = TableBelief(b.obs, posterior(self.table_model, b.sat, z))
-
-
-def _check_seed(seed: int | None) -> int | None:
-    return None if seed is None else check_int("Coordinator", "seed", seed, 0, allowed="None or an int >= 0")
 
 
 def _differences(theirs: RestaurantConfig, ours: RestaurantConfig, shown: int = 3) -> str:

@@ -21,14 +21,13 @@ from typing import Sequence
 
 import numpy as np
 
-from .codes import Request
 from .config import RestaurantConfig
 from .coordinator import Coordinator
+from .table import obs_highs
 
 __all__ = ["robot_obs_length", "robot_obs_bounds", "table_obs_bounds", "robot_observation_vector",
            "table_observation_vector", "parse_robot_observation"]
 
-_OBS_HIGH = (3, 3, 2, len(Request) - 1, 1)  # food, water, cook, request, hand; then ts, tr, tq <= time_max
 
 
 def robot_obs_length(config: RestaurantConfig) -> int:
@@ -37,17 +36,16 @@ def robot_obs_length(config: RestaurantConfig) -> int:
 
 def robot_obs_bounds(config: RestaurantConfig) -> tuple[np.ndarray, np.ndarray]:
     """``(low, high)`` of the robot's vector, as int32 arrays."""
-    n, t = config.n_tables, config.time_max
+    n = config.n_tables
     low = [0, 0] + [0] * 8 * n + ([-1] * n if config.enable_ask else [])
-    high = [config.grid[0] - 1, config.grid[1] - 1] + list(_OBS_HIGH + (t, t, t)) * n
+    high = [config.grid[0] - 1, config.grid[1] - 1] + list(obs_highs(config)) * n
     high += [config.sat_max] * n if config.enable_ask else []
     return np.array(low, dtype=np.int32), np.array(high, dtype=np.int32)
 
 
 def table_obs_bounds(config: RestaurantConfig) -> tuple[np.ndarray, np.ndarray]:
     """``(low, high)`` of a table's vector, as int32 arrays."""
-    t = config.time_max
-    return np.zeros(9, dtype=np.int32), np.array((config.sat_max,) + _OBS_HIGH + (t, t, t), dtype=np.int32)
+    return np.zeros(9, dtype=np.int32), np.array((config.sat_max,) + obs_highs(config), dtype=np.int32)
 
 
 def robot_observation_vector(coord: Coordinator) -> np.ndarray:

@@ -22,7 +22,7 @@ from .rewards import LIFT_BONUS, serve_reward, waiting_penalty
 
 __all__ = [
     "Transition", "TickReward", "TableModel", "EMPTY", "NEW_PARTY", "OBS_FIELDS", "STATE_FIELDS",
-    "is_busy", "is_waiting", "can_serve",
+    "is_busy", "is_waiting", "can_serve", "obs_highs",
 ]
 
 STATE_FIELDS = ("sat", "food", "water", "cook", "request", "hand", "ts", "tr", "tq")
@@ -35,6 +35,12 @@ NEW_PARTY: Obs = (0, 0, 0, int(Request.WANT_MENU), 1, 0, 0, 0)  # hand raised, a
 
 _RAISES_SAT = (Tick.SERVE, Tick.FOOD_NOT_READY, Tick.BE_BACK)  # M8
 _CACHE_LIMIT = 200_000  # entries per cache: a long episode with a huge time_max meets new states every tick
+
+
+def obs_highs(config: RestaurantConfig) -> tuple[int, ...]:
+    """The largest value of each observed variable, in ``OBS_FIELDS`` order (M2); all start at 0."""
+    t = config.time_max
+    return (3, 3, 2, len(Request) - 1, 1, t, t, t)
 
 
 def is_busy(obs: Obs) -> bool:

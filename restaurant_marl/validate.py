@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["is_int", "is_real", "is_flag", "is_sized", "fail", "check_int", "check_real", "check_flag",
-           "check_choice"]
+           "check_choice", "check_seed"]
 
 
 def is_int(value: Any) -> bool:
@@ -74,6 +74,11 @@ def check_flag(owner: str, name: str, value: Any) -> bool:
     if not is_flag(value):
         fail(owner, name, value, "True or False")
     return bool(value)
+
+
+def check_seed(owner: str, seed: Any) -> int | None:
+    """A generator's seed: None or an int >= 0 (NumPy's too), as a Python int (E2)."""
+    return None if seed is None else check_int(owner, "seed", seed, 0, allowed="None or an int >= 0")
 
 
 def check_choice(owner: str, name: str, value: Any, choices: tuple) -> Any:

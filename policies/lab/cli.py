@@ -1,10 +1,10 @@
 """The ``restaurant-marl`` command: ``evaluate``, ``render``, ``policies``.
 
     restaurant-marl evaluate [--tables N] [--config scenario.toml] [--policies SPEC,SPEC,...] [--episodes E]
-                             [--seed S] [--horizon H] [--discount G] [--workers W] [--out DIR]
-                             [--trace] [--quiet]
+                             [--seed S] [--horizon H] [--time-budget SECONDS] [--discount G] [--workers W]
+                             [--out DIR] [--trace] [--quiet]
     restaurant-marl render --policy SPEC [--seed S] [--tables N] [--config scenario.toml] [--horizon H]
-                           [--fps F] --out episode.gif
+                           [--time-budget SECONDS] [--fps F] [--max-frames M] --out episode.gif
     restaurant-marl policies [--tables N] [--config scenario.toml]
 
 A policy is a spec, ``name[:key=value[:key=value...]]`` (:mod:`policies.lab.specs`): ``--policies
