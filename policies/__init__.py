@@ -22,18 +22,22 @@ from .mtp import MTPPlanner
 from .adaptive import AdaptiveMTPPlanner
 from .pomcp import PomcpPlanner  # imports pomdp_py only when one is built (pip install ".[pomdp]")
 from .value_bounds import Bounds, value_bounds
+from .whittle import WhittlePolicy
+from .optimal import OptimalPlanner
 
 __all__ = ["make", "available", "register", "value_bounds", "Bounds", "Policy", "Planner", "PlanResult",
            "RandomPolicy", "FCFSPolicy", "GreedyPolicy", "ExhaustivePlanner", "MTPPlanner", "AdaptiveMTPPlanner",
-           "PomcpPlanner", "REGISTRY"]
+           "PomcpPlanner", "WhittlePolicy", "OptimalPlanner", "REGISTRY"]
 
 REGISTRY: dict[str, type[Policy]] = {
     "random": RandomPolicy,
     "fcfs": FCFSPolicy,
     "greedy": GreedyPolicy,
+    "whittle": WhittlePolicy,
     "exhaustive": ExhaustivePlanner,
     "mtp": MTPPlanner,
     "mtp-adaptive": AdaptiveMTPPlanner,
+    "optimal": OptimalPlanner,
     "pomcp": PomcpPlanner,
 }
 

@@ -1,12 +1,24 @@
-"""mtp-adaptive: long and infinite horizons by iterative deepening with bounds.
+"""mtp-adaptive: MTP's best first actions, each valued to the episode's end by MTP itself (rollout).
 
-At depth D the search branches over the first D ticks and values the rest of the target
-horizon two ways: *lower*, by leaving every table alone after the plan (a real policy's value,
-exact on the belief); *upper*, by the gain bound of :class:`GainSearch` (per-table relaxed
-values for short tails, the one-serve-per-tick reward bound for long ones). It stops as soon as
-the best first action's lower bound reaches every other first action's upper bound, or at the
-target horizon (where both are exact), the depth limit or the time budget; the result reports
-the bounds, which always bracket the optimal value of the target horizon.
+A fixed-horizon plan does not see what comes after its horizon: one that ends just after a
+serve misses the penalties that follow (docs/planners.md, the horizon tables). This planner
+keeps MTP as its *base policy* and looks further: MTP at its default horizon ranks the first
+actions, and the best ``candidates`` of them are each valued exactly, on the belief, by
+playing them and then the base policy to the end of the target horizon (by default the
+episode's end, ``max_ticks``; ``rollout_value``: expectations, no sampling). It acts on the
+best of those values, which are values of real policies, hence certified lower bounds; the
+upper bounds are MTP's gain bounds over the same target.
+
+Rollout policy improvement: the base policy's own action is always a candidate, and its value
+is the base policy's value, so the chosen action is worth at least as much; with exact values
+(no ASK or arrivals, where the belief follows the actions, B3) the whole episode then returns
+at least the base policy's. The base policy's decisions are cached by belief, so the rollouts
+of successive decisions share their common future. Within ``time_budget`` the candidates are
+valued in rank order; when even the base action's value does not fit, it acts as the base
+policy does, reporting the value of that action followed by leaving every table alone; and
+when the base policy itself does not decide in time, it leaves every table alone (NOOP). Those
+fallback values get a grace period as long as the budget (a few single-table sums), after
+which they are -inf, as every planner's are when not even leaving the tables alone was valued.
 """
 
 from __future__ import annotations
@@ -14,116 +26,132 @@ from __future__ import annotations
 import math
 import time
 
-from typing import Any
+from restaurant_marl import NOOP, BeliefState
+from restaurant_marl.validate import check_int
 
-from restaurant_marl import BeliefState
-from restaurant_marl.validate import check_flag, check_int, fail
-
-from .base import PlannerTimeout, PlanResult, best_action, tie_tolerance
-from .baselines import FCFSPolicy
-from .bounds import GainBounds
+from .base import PlannerTimeout, PlanResult, best_action
 from .mtp import GainSearch, MTPPlanner
 from .rollout import rollout_value
 
 __all__ = ["AdaptiveMTPPlanner"]
 
+_BASE_CACHE = 100_000  # base-policy decisions kept (beliefs recur across decisions and episodes)
+
 
 class AdaptiveMTPPlanner(MTPPlanner):
-    """Iterative deepening MTP with lower and upper bounds; ``horizon=None`` is infinite.
+    """MTP with rollouts of MTP to the episode's end (module docstring).
 
-    ``max_depth`` caps the search depth in ticks; ``time_budget`` (seconds) stops deepening.
-    Each first action's lower bound is also at least its value followed by FCFS, computed
-    exactly on the belief (``rollout=False`` turns that off; with arrivals it is off).
+    ``horizon``: the ticks the values count; None (default) counts to the episode's end, the
+    ``max_ticks`` of the config less the ticks played (``plan(belief)`` alone counts
+    ``max_ticks``), at most ``max_target``. ``base_horizon``: the base MTP's horizon (None: MTP's default for the config).
+    ``candidates``: how many of the base's best first actions are rolled out.
     """
 
     name = "mtp-adaptive"
-    default_horizon = 20
-    max_target = 10**6  # ticks of a finite target horizon; its search branches only max_depth deep
+    max_target = 10**6  # ticks of a target horizon; only the base policy's horizon is searched
 
-    def __init__(self, config, horizon: int | None = 20, discount: float = 0.95, time_budget: float | None = 1.0,
-                 max_depth: int = 6, relax_cap: int = 6, rollout: bool = True, seed: int | None = None) -> None:
-        self._infinite = horizon is None
-        self.rollout = check_flag(self.name, "rollout", rollout)
-        super().__init__(config, 1 if self._infinite else horizon, discount, time_budget, relax_cap, seed)
-        if self._infinite and not (self.discount < 1.0 and config.arrival_prob == 0.0):
-            fail(self.name, "horizon", None, "an int with discount = 1 or arrivals (None, infinite, needs "
-                 "discount < 1 and arrival_prob = 0)")
-        if self._infinite and (math.log(config.n_tables) + config.log_largest_tick_reward()
-                               - math.log1p(-self.discount) > math.log(1e300)):
-            fail(self.name, "horizon", None, f"an int here (None, infinite: the discounted sum of rewards up to "
-                 f"exp({config.log_largest_tick_reward():.0f}) per tick at discount {self.discount} overflows a float)")
-        self.max_depth = super()._check_horizon(max_depth, "max_depth")
-        self.rollout = self.rollout and config.arrival_prob == 0.0
-        self._fcfs = FCFSPolicy(config)
+    def __init__(self, config, horizon: int | None = None, discount: float = 0.95, time_budget: float | None = 0.5,
+                 base_horizon: int | None = None, candidates: int = 3, relax_cap: int = 6,
+                 seed: int | None = None) -> None:
+        self._to_end = horizon is None
+        super().__init__(config, min(config.max_ticks, self.max_target) if horizon is None else horizon, discount, time_budget,
+                         relax_cap, seed)
+        self.base = MTPPlanner(config, base_horizon, discount, None, relax_cap)
+        self.base.tables = self.tables  # one single-table memo for both
+        self.candidates = check_int(self.name, "candidates", candidates, 1, config.n_actions,
+                                    f"an int in [1, {config.n_actions}] (first actions rolled out)")
+        self._base_actions: dict[BeliefState, tuple[int, dict[int, float]]] = {}
 
-    def _check_horizon(self, horizon: Any, name: str = "horizon") -> int:
-        """The target horizon: any number of ticks up to ``max_target`` (the depth is what searches)."""
+    def _check_horizon(self, horizon, name: str = "horizon") -> int:
+        """The target horizon: any number of ticks up to ``max_target`` (the base plans what searches)."""
         return check_int(self.name, name, horizon, 1, self.max_target,
-                         f"None (infinite) or an int in [1, {self.max_target}] (ticks)")
+                         f"None (the episode's end) or an int in [1, {self.max_target}] (ticks)")
 
     @classmethod
     def default_horizon_for(cls, config) -> int:
-        return cls.default_horizon
+        return min(config.max_ticks, cls.max_target)
 
-    @property
-    def target(self) -> int | float:
-        return math.inf if self._infinite else self.horizon
+    def act_belief(self, belief: BeliefState) -> int:
+        if self._to_end:
+            left = min(self.config.max_ticks - self.tracker.tick, self.max_target)
+            return self.plan(belief, horizon=max(1, left)).action
+        return self.plan(belief).action
 
-    def _plan(self, belief: BeliefState, target: int | float, start: float) -> PlanResult:
+    def base_plan(self, belief: BeliefState, deadline: float = math.inf) -> tuple[int, dict[int, float]]:
+        """The base policy's action and first-action values at ``belief``: ``self.base.plan``'s,
+        cached; ``PlannerTimeout`` past ``deadline`` (only finished decisions are cached, so every
+        decision is the same whatever the budget)."""
+        found = self._base_actions.get(belief)
+        if found is None:
+            h = self.base.horizon
+            search = GainSearch(self.base, belief, target=h, depth=h, deadline=deadline, tables=self.tables)
+            alone = search.leave_alone()
+            q = {a: alone + g for a, g in search.root_q().items()}
+            if len(self._base_actions) >= _BASE_CACHE:
+                self._base_actions.clear()
+            found = self._base_actions[belief] = (best_action(q), q)
+        return found
+
+    def _plan(self, belief: BeliefState, target: int, start: float) -> PlanResult:
         deadline = self._deadline(start)
-        tables = self.tables
-        result, nodes, depth = None, 0, 1
-        rollouts = self._rollouts(belief, target, tables, deadline) if self.rollout and target > 1 else {}
-        while depth <= min(self.max_depth, target):
-            try:
-                lower, upper, n = self._bounds(belief, target, depth, tables, deadline)
-            except PlannerTimeout:
-                break
-            if depth < target:
-                for a, value in rollouts.items():  # also for actions the search pruned
-                    lower[a] = max(lower.get(a, -math.inf), value)
-            for a in lower:
-                upper[a] = max(upper.get(a, -math.inf), lower[a])  # float noise never inverts a bracket
-            nodes += n
-            action = best_action(lower)
-            others = [u for a, u in upper.items() if a != action]
-            low, high = self._bracket(lower[action], max(upper.values()), tables.magnitude(belief, target))
-            result = PlanResult(action, lower[action], lower, nodes, time.perf_counter() - start,
-                                lower=low, upper=high, depth=depth, q_upper=upper)
-            exact = depth >= target
-            if exact or all(lower[action] >= u + tie_tolerance(u) for u in others):
-                break
-            depth += 1
-        if result is None:  # not even depth 1 fitted in the budget: the best rollout, or leave everyone alone
-            try:
-                bounds = GainBounds(self.config, tables, self.layout, belief, target, self.relax_cap)
-                upper = tables.leave_alone(belief, target) + bounds.reward_bound(0, {}, target)
-            except PlannerTimeout:
-                upper = math.inf
-            return self._timed_out(belief, target, rollouts, nodes, start, upper)
-        timed_out = time.perf_counter() > deadline
-        return result._replace(seconds=time.perf_counter() - start, timed_out=timed_out)
-
-    def _rollouts(self, belief, target, tables, deadline) -> dict[int, float]:
-        """Each first action followed by FCFS: its exact value, a lower bound on its Q-value;
-        those finished by the deadline."""
-        choose, values = self._fcfs.act_belief, {}
         try:
-            for a in self.model.legal_actions(belief):
-                if self.model.duration(belief, a) <= target:
-                    values[a] = rollout_value(self.model, choose, belief, target, self.discount, tables, first=a,
-                                              deadline=deadline)
-        except PlannerTimeout:
-            pass
-        return values
+            base_action, ranking = self.base_plan(belief, deadline)
+        except PlannerTimeout:  # not even the base policy decided in time: NOOP, valued in a grace period
+            self._grace()
+            return self._timed_out(belief, target, {}, 0, start)
+        rest = (a for a in self.model.legal_actions(belief) if a != base_action)  # MTP's pruned actions last
+        order = [base_action] + sorted(rest, key=lambda a: (-ranking.get(a, -math.inf), a))
+        lower: dict[int, float] = {}
+        def choose(b: BeliefState) -> int:
+            return self.base_plan(b, deadline)[0]
 
-    def _bounds(self, belief, target, depth, tables, deadline):
-        """Per first action: lower bounds (plan ``depth`` ticks, then NOOP) and upper bounds."""
-        low = GainSearch(self, belief, target=target, depth=depth, leaf="noop", deadline=deadline, tables=tables)
-        high = GainSearch(self, belief, target=target, depth=depth, leaf="bound", deadline=deadline, tables=tables)
-        base = low.leave_alone()
-        lower_gain = low.root_q()
-        upper_gain = high.root_all()
-        lower = {a: base + g for a, g in lower_gain.items()}
-        upper = {a: base + g for a, g in upper_gain.items()}
-        return lower, upper, low.nodes + high.nodes
+        for a in order[:self.candidates]:
+            if self.model.duration(belief, a) > target:
+                continue
+            try:
+                lower[a] = rollout_value(self.model, choose, belief, target, self.discount, self.tables, first=a,
+                                         deadline=deadline)
+            except PlannerTimeout:
+                break
+        upper = self._upper(belief, target, deadline)
+        if not lower:  # the base action, valued (in a grace period) as if every table were then left alone
+            self._grace()
+            try:
+                value = rollout_value(self.model, _noop, belief, target, self.discount, self.tables,
+                                      first=base_action, max_decisions=1)
+            except PlannerTimeout:
+                return self._timed_out(belief, target, {}, 0, start, max(upper.values(), default=math.inf))
+            return PlanResult(base_action, value, {base_action: value}, 0, time.perf_counter() - start,
+                              timed_out=True, lower=value, upper=max(max(upper.values(), default=math.inf), value),
+                              depth=0, q_upper=upper)
+        action = best_action(lower)
+        for a, q in lower.items():  # float noise never inverts a bracket
+            upper[a] = max(upper.get(a, -math.inf), q)
+        self._grace()  # the bracket's rounding estimate is owed even past the budget
+        try:
+            magnitude = self.tables.magnitude(belief, target)
+        except PlannerTimeout:  # no time left even for that: the value's own size
+            magnitude = abs(lower[action])
+        low, high = self._bracket(lower[action], max(upper.values()), magnitude)
+        return PlanResult(action, lower[action], lower, len(lower), time.perf_counter() - start,
+                          timed_out=time.perf_counter() > deadline, lower=low, upper=high, depth=target,
+                          q_upper=upper)
+
+    def _grace(self) -> None:
+        """A second budget for the fallback values: as long again as the first."""
+        self.tables.deadline = time.perf_counter() + (self.time_budget or math.inf)
+
+    def _upper(self, belief: BeliefState, target: int, deadline: float) -> dict[int, float]:
+        """Every first action's upper bound: MTP's gain bound one decision deep, over ``target``."""
+        try:
+            search = GainSearch(self, belief, target=target, depth=1, leaf="bound", deadline=deadline,
+                                tables=self.tables)
+            base = search.leave_alone()
+            return {a: base + g for a, g in search.root_all().items()}
+        except PlannerTimeout:
+            return {}
+
+
+
+def _noop(belief: BeliefState) -> int:
+    return NOOP

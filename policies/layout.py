@@ -3,6 +3,8 @@ each cell, GOTO trips (M6, M11) and the return trips of the relaxed bound."""
 
 from __future__ import annotations
 
+import math
+
 from restaurant_marl import Kind, RestaurantConfig, decode_action
 from restaurant_marl.rewards import travel_reward
 from restaurant_marl.robot import goto_duration, goto_reward, manhattan
@@ -46,6 +48,16 @@ class Layout:
         if found is None:
             found = self._options[key] = tuple(self._options_to(i, robot, occupied) for i in range(len(occupied)))
         return found
+
+    def cheapest_trips(self) -> tuple[tuple[int, float], ...]:
+        """``(duration, travel reward)`` of the cheapest trip per duration to any table from any
+        cell the robot may stand on: the return trips of a single-table relaxation, the same for
+        every table (only more optimistic than each table's own)."""
+        best: dict[int, float] = {}
+        for per_table in self.options(self.config.robot_start, (True,) * self.config.n_tables):
+            for ticks, travel in per_table:
+                best[ticks] = max(travel, best.get(ticks, -math.inf))
+        return tuple(sorted(best.items()))
 
     def _options_to(self, table: int, robot: Cell, occupied: tuple[bool, ...]) -> tuple:
         cells = self.config.table_positions

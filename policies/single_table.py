@@ -29,7 +29,7 @@ import numpy as np
 from restaurant_marl import RestaurantConfig, TableModel, Tick
 from restaurant_marl.table import EMPTY, NEW_PARTY
 
-__all__ = ["TableStates", "TableMDP", "Values", "MODES"]
+__all__ = ["TableStates", "TableMDP", "Values", "ActionValues", "MODES"]
 
 MODES = 5  # robot here (0), or away with the first arrival at least w = 0 .. 3 ticks off (1 + w)
 HERE = 0
@@ -41,21 +41,29 @@ class TableStates:
     """The observed states a table can reach from a new party (M3), or from given ``roots``, and
     every tick's arrays.
 
+    With ``depth``, only the states within ``depth`` ticks of ``roots`` (and of a new party, with
+    arrivals), plus a *sink*: a zero-reward state that every tick leading further goes to. An
+    induction over ``h`` ticks is then exact at every state within ``depth - h`` ticks of a root.
+
     For tick kind ``k``: ``nxt[k]`` the next observed state's index, ``low[k]`` / ``high[k]`` the
     next sat without / with M8's rise, ``rise[k]`` its probability, ``reward[k]`` the tick's expected
     reward (M11) per (state, sat); ``legal[k]`` (local kinds) whether the robot here may act (M5).
     """
 
     def __init__(self, config: RestaurantConfig, model: TableModel | None = None,
-                 roots: tuple[tuple[int, ...], ...] = ()) -> None:
+                 roots: tuple[tuple[int, ...], ...] | None = None, depth: int | None = None) -> None:
         self.config = config
         model = model or TableModel(config)
-        self.obs = self._reachable(model, (NEW_PARTY, EMPTY) + tuple(roots))
+        if roots is None:
+            roots = ()
+        roots = (NEW_PARTY, EMPTY) + tuple(roots) if depth is None or config.arrival_prob > 0 else tuple(roots)
+        self.obs, self.depth = self._reachable(model, roots, depth)
         self.index = {o: i for i, o in enumerate(self.obs)}
-        self.n, self.n_sat = len(self.obs), config.sat_max + 1
-        self.empty = self.index[EMPTY]
-        self.new_party = self.index[NEW_PARTY]
-        self.seated = np.array([o != EMPTY for o in self.obs])
+        self.n, self.n_sat = len(self.obs) + (depth is not None), config.sat_max + 1
+        self.sink = len(self.obs) if depth is not None else None
+        self.empty = self.index.get(EMPTY)
+        self.new_party = self.index.get(NEW_PARTY)
+        self.seated = np.array([o != EMPTY for o in self.obs] + [False] * (depth is not None))
         self.nxt, self.low, self.high, self.rise, self.reward, self.legal = {}, {}, {}, {}, {}, {}
         self._flat_low: dict[Tick, np.ndarray] = {}
         self._flat_high: dict[Tick, np.ndarray] = {}
@@ -63,28 +71,33 @@ class TableStates:
             self._tick_arrays(model, tick)
 
     @staticmethod
-    def _reachable(model: TableModel, roots: tuple[tuple[int, ...], ...]) -> list[tuple[int, ...]]:
-        """Every observed state some tick sequence reaches from ``roots``, in a fixed order."""
-        seen = dict.fromkeys(roots)
-        frontier = list(seen)
-        while frontier:
+    def _reachable(model: TableModel, roots: tuple[tuple[int, ...], ...],
+                   depth: int | None) -> tuple[list[tuple[int, ...]], np.ndarray]:
+        """Every observed state some tick sequence reaches from ``roots`` (within ``depth`` ticks
+        if given), in a fixed order, and the fewest ticks each takes."""
+        seen = dict.fromkeys(roots, 0)
+        frontier, ticks = list(seen), 0
+        while frontier and (depth is None or ticks < depth):
+            ticks += 1
             nxt = []
             for o in frontier:
                 for tick in _TICKS:
                     o2 = model.transition(o, tick).next_obs
                     if o2 not in seen:
-                        seen[o2] = None
+                        seen[o2] = ticks
                         nxt.append(o2)
             frontier = nxt
-        return list(seen)
+        return list(seen), np.array(list(seen.values()), dtype=np.intp)
 
     def _tick_arrays(self, model: TableModel, tick: Tick) -> None:
         n, n_sat, sats = self.n, self.n_sat, np.arange(self.n_sat)
-        nxt, low, high = np.zeros(n, dtype=np.intp), np.zeros((n, n_sat), np.intp), np.zeros((n, n_sat), np.intp)
+        nxt = np.full(n, n - 1, dtype=np.intp)  # the sink, if any, stays put with sat unchanged
+        low, high = np.tile(sats, (n, 1)), np.tile(sats, (n, 1))
         rise, reward = np.zeros((n, n_sat)), np.zeros((n, n_sat))
+        sink = self.sink
         for i, o in enumerate(self.obs):
             tr = model.transition(o, tick)
-            nxt[i] = self.index[tr.next_obs]
+            nxt[i] = self.index.get(tr.next_obs, sink)
             for s in sats:
                 moves = tr.moves[s]
                 low[i, s] = high[i, s] = moves[0][0]
@@ -96,7 +109,8 @@ class TableStates:
         self._flat_low[tick] = nxt[:, None] * n_sat + low  # one gather from a flat (state, sat) axis
         self._flat_high[tick] = nxt[:, None] * n_sat + high
         if tick in _LOCAL:
-            self.legal[tick] = np.array([model.legal_kinds(o, True)[int(tick)] for o in self.obs])
+            legal = [model.legal_kinds(o, True)[int(tick)] for o in self.obs]
+            self.legal[tick] = np.array(legal + [False] * (sink is not None))
 
     def expect(self, tick: Tick, values: np.ndarray) -> np.ndarray:
         """``E[values(o', s')]`` after one tick from every (o, s) (M8, M10), for values of shape
@@ -109,7 +123,7 @@ class TableStates:
         """Values at the end of a tick, before arrivals, from values after them (M14): an empty
         table is seated by a new party with ``arrival_prob``."""
         p = self.config.arrival_prob
-        if p == 0.0:
+        if p == 0.0 or self.empty is None:
             return values
         party = values[..., self.new_party, :] @ np.asarray(self.config.initial_sat_distribution)
         out = values.copy()
@@ -123,6 +137,26 @@ class Values(NamedTuple):
     prices: np.ndarray
     ticks: int
     value: np.ndarray
+
+
+class ActionValues(NamedTuple):
+    """The relaxed Q-value of each first move with ``ticks`` ticks left, per ``[price, state, sat]``.
+
+    ``local[k]``: the k-th local kind (SERVE, FOOD_NOT_READY, BE_BACK; -inf where M5 forbids it);
+    ``stay``: NOOP with the robot here. For each fixed trip ``trips[k] = (duration, travel
+    reward)`` of a robot elsewhere: ``go[k]``, taking it now (-inf to an empty table, M5);
+    ``wait[k]``, NOOP with the robot staying where it is, the same trip open later. ``alone``
+    (per ``[state, sat]``): the table left alone for good, free of any price.
+    """
+
+    prices: np.ndarray
+    ticks: int
+    trips: tuple[tuple[int, float], ...]
+    local: np.ndarray
+    stay: np.ndarray
+    wait: np.ndarray
+    go: np.ndarray
+    alone: np.ndarray
 
 
 class TableMDP:
@@ -166,6 +200,46 @@ class TableMDP:
         last = (self._layer(layers[:-1], ticks, prices, waits=(1, 2, 3)) if ticks
                 else np.zeros_like(layers[-1]))
         return Values(prices, ticks, np.concatenate([layers[-1], last[:, 1:]], axis=1))
+
+    def action_values(self, prices: np.ndarray, ticks: int, trips: tuple[tuple[int, float], ...]) -> ActionValues:
+        """The first move's Q-values over ``ticks`` ticks (>= 1) for every price at once: the
+        induction of ``values`` to ``ticks - 1`` beside, for each fixed trip, the value of a robot
+        that stays away until it takes that trip; then one step by hand for each first move."""
+        st, g = self.states, self.discount
+        prices = np.asarray(prices, dtype=np.float64)
+        if prices.ndim == 1:
+            prices = np.repeat(prices[:, None], ticks, axis=1)
+        travel = np.array([t for _, t in trips])[:, None, None, None]
+        layers = [np.zeros((len(prices), 2, st.n, st.n_sat))]
+        away = np.zeros((len(trips), len(prices), st.n, st.n_sat))
+        alone = np.zeros((st.n, st.n_sat))
+        for left in range(1, ticks + 1):
+            alone = st.reward[Tick.NOOP] + g * st.expect(Tick.NOOP, st.arrive(alone))
+            price = prices[:, ticks - left:]
+            go = np.stack([self._go(layers, left, d, price) for d, _ in trips]) + travel
+            if left == ticks:
+                break
+            away = np.maximum(st.reward[Tick.NOOP] + g * st.expect(Tick.NOOP, st.arrive(away)), go)
+            layers.append(self._layer(layers, left, price, waits=(0,)))
+            layers = layers[-4:]
+        after = st.arrive(layers[-1])
+        here, price = after[:, HERE], prices[:, 0, None, None]
+        local = np.stack([np.where(st.legal[tick][:, None], st.reward[tick] - price + g * st.expect(tick, here),
+                                   -np.inf) for tick in _LOCAL])
+        then = np.maximum(here, after[:, 1]) if self.can_leave else here
+        stay = st.reward[Tick.NOOP] + g * st.expect(Tick.NOOP, then)
+        wait = st.reward[Tick.NOOP] + g * st.expect(Tick.NOOP, st.arrive(away))
+        return ActionValues(prices, ticks, tuple(trips), local, stay, wait, go, alone)
+
+    def _go(self, layers: list[np.ndarray], left: int, ticks: int, prices: np.ndarray) -> np.ndarray:
+        """A trip of ``ticks`` ticks here with ``left`` ticks left, its travel reward aside."""
+        st, g = self.states, self.discount
+        end_obs, end_sat, rewards = self._trips[ticks] if ticks in self._trips else self._trip(ticks)
+        q = sum(g ** k * (rewards[k] - prices[:, k, None, None]) for k in range(min(ticks, left)))
+        if ticks <= left:
+            landed = layers[-ticks][:, HERE][:, end_obs]
+            q = q + g ** ticks * np.take_along_axis(landed, np.broadcast_to(end_sat, landed.shape), axis=-1)
+        return np.where(st.seated[:, None], q, -np.inf)
 
     def _layer(self, layers: list[np.ndarray], left: int, price: np.ndarray, waits: tuple[int, ...]) -> np.ndarray:
         """Values with ``left`` ticks left from the layers before: here, and away with each wait;

@@ -11,7 +11,6 @@ profiles. docs/planners.md has both arguments.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -68,12 +67,7 @@ class LagrangianBound:
         self.discount = check_real("LagrangianBound", "discount", discount, 0.0, 1.0, "a number in (0, 1]",
                                    low_open=True)
         self.states = TableStates(config)
-        options = Layout(config).options(config.robot_start, (True,) * config.n_tables)
-        best: dict[int, float] = {}
-        for per_table in options:
-            for ticks, travel in per_table:
-                best[ticks] = max(travel, best.get(ticks, -math.inf))
-        self.options = tuple(sorted(best.items()))
+        self.options = Layout(config).cheapest_trips()
         self._values: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def upper(self, belief: BeliefState, ticks: int) -> float:

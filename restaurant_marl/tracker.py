@@ -18,7 +18,8 @@ __all__ = ["BeliefTracker"]
 
 
 class BeliefTracker:
-    """Exact joint belief of the robot, updated from its own action and observation."""
+    """Exact joint belief of the robot, updated from its own action and observation; ``tick``
+    counts the ticks its actions have taken (M6), as the coordinator's clock does."""
 
     def __init__(self, config: RestaurantConfig, model: BeliefModel | None = None) -> None:
         self.config = config
@@ -27,6 +28,7 @@ class BeliefTracker:
 
     def reset(self) -> BeliefState:
         self.belief = self.model.initial_belief()
+        self.tick = 0
         return self.belief
 
     def is_start(self, vector: Sequence[int]) -> bool:
@@ -40,7 +42,9 @@ class BeliefTracker:
     def update(self, action: int, robot: tuple[int, int], observations: Sequence[tuple[int, ...]],
                reading: int = -1) -> BeliefState:
         """The successor consistent with the observation (``BeliefModel.filter``); ``ValueError`` if none is."""
-        self.belief = self.model.filter(self.belief, action, robot, observations, reading)
+        belief = self.model.filter(self.belief, action, robot, observations, reading)
+        self.tick += self.model.duration(self.belief, action)
+        self.belief = belief
         return self.belief
 
     def update_from_vector(self, action: int, vector: Sequence[int]) -> BeliefState:

@@ -126,11 +126,6 @@ def test_mtp_with_default_penalties_is_exact_and_silent():
     assert result.lower == result.value == result.upper
 
 
-def test_adaptive_refuses_an_infinite_horizon_whose_sum_overflows():
-    with pytest.raises(ValueError, match=r"mtp-adaptive\.horizon=None .*overflows"):
-        policies.make("mtp-adaptive", RestaurantConfig(penalty_bases=(5e29,) * 3), horizon=None,
-                      discount=0.9999999999999999)
-
 
 @pytest.mark.parametrize("kwargs,fields", [({"discount": 1e-200}, {}), ({}, {"arrival_prob": 1e-200, "n_tables": 2})])
 def test_M7_M14_underflowing_discounts_and_probabilities_plan(kwargs, fields):

@@ -150,14 +150,14 @@ def test_mtp_without_a_budget_refuses_a_horizon_it_cannot_finish(belief):
         policies.make("mtp", RestaurantConfig(), horizon=4).plan(belief, horizon=40)
 
 
-def test_adaptive_takes_long_targets_but_bounds_its_depth(belief):
-    planner = policies.make("mtp-adaptive", RestaurantConfig(), horizon=2000, max_depth=2, time_budget=5)
+def test_adaptive_takes_long_targets_but_searches_only_its_base_horizon(belief):
+    planner = policies.make("mtp-adaptive", RestaurantConfig(), horizon=2000, time_budget=5)
     result = planner.plan(belief)
     assert math.isfinite(result.lower) and math.isfinite(result.upper) and result.lower <= result.upper
-    with pytest.raises(ValueError, match=r"mtp-adaptive\.max_depth=2000"):
-        policies.make("mtp-adaptive", RestaurantConfig(), max_depth=2000)
-    with pytest.raises(ValueError, match=r"mtp-adaptive\.max_depth=30 .*without a time_budget"):
-        policies.make("mtp-adaptive", RestaurantConfig(), max_depth=30, time_budget=None)
+    with pytest.raises(ValueError, match=r"mtp-adaptive\.horizon=2000000 "):
+        policies.make("mtp-adaptive", RestaurantConfig(), horizon=2 * 10**6)
+    with pytest.raises(ValueError, match=r"mtp\.horizon=30 .*without a time_budget"):
+        policies.make("mtp-adaptive", RestaurantConfig(), base_horizon=30)
 
 
 # -- policies on the wrong episode --------------------------------------------------------------------
@@ -199,3 +199,16 @@ def test_noop_fallback_when_nothing_finished_is_leave_alone():
     result = planner.plan(b)
     assert result.timed_out and result.action == NOOP and result.q_values == {}
     assert result.value == pytest.approx(planner.tables.leave_alone(b, 3))
+
+
+@pytest.mark.parametrize("budget", [0.01, 0.03, 0.1, 0.3])
+def test_adaptive_answers_whenever_its_budget_runs_out(budget):
+    """Rollouts stop anywhere, before or after the first finished: a legal action and a real
+    plan's value, finite with a budget that can value leaving the tables alone."""
+    cfg = RestaurantConfig(n_tables=3)
+    planner = policies.make("mtp-adaptive", cfg, time_budget=budget)
+    for belief in (BeliefModel(cfg).initial_belief(), _mid_episode(cfg)):
+        result = planner.plan(belief)
+        assert planner.model.action_mask(belief)[result.action]
+        assert not math.isnan(result.value) and result.value == result.lower <= result.upper
+        assert math.isfinite(result.value) or budget < 0.1

@@ -8,7 +8,9 @@ import pytest
 import brute_force
 import policies
 from restaurant_marl import NOOP, Coordinator, Kind, RestaurantConfig, encode_action
+from restaurant_marl.gym_env import RobotEnv
 from policies.base import best_action
+from policies.rollout import rollout_value
 
 
 def mid_episode_beliefs(cfg, count, seed):
@@ -172,34 +174,57 @@ def test_make_refuses_unknown_names_and_parameters():
                                  RestaurantConfig(n_tables=3, goto_accrues_wait_penalty=True)],
                          ids=["N2", "N3-ask", "N3-accrue"])
 def test_adaptive_bounds_bracket_the_value_and_separation_gives_the_optimal_action(cfg):
+    """Its values are real policies' (at most the optimum's Q), its upper bounds at least the
+    optimum's, the bracket holds the optimal value, and a separated action is optimal."""
     for belief in mid_episode_beliefs(cfg, 4, seed=11):
         for target in (3, 5):
             ex = policies.make("exhaustive", cfg, horizon=target).plan(belief)
-            for depth in (1, 2, target):
-                ad = policies.make("mtp-adaptive", cfg, horizon=target, max_depth=depth, time_budget=60).plan(belief)
+            for candidates in (1, 3):
+                ad = policies.make("mtp-adaptive", cfg, horizon=target, base_horizon=2, candidates=candidates,
+                                   time_budget=60).plan(belief)
                 tol = 1e-9 * max(1.0, abs(ex.value))
-                assert ad.lower <= ex.value + tol and ex.value <= ad.upper + tol, (depth, ad, ex.value)
-                separated = all(ad.lower >= u for a, u in ad.q_upper.items() if a != ad.action)
-                assert set(ad.q_upper) == {a for a, q in ex.q_values.items()}  # every first action bounded
+                assert ad.lower <= ex.value + tol and ex.value <= ad.upper + tol, (candidates, ad, ex.value)
+                assert set(ad.q_upper) == set(ex.q_values)  # every first action bounded
                 for a, q in ex.q_values.items():
                     assert q <= ad.q_upper[a] + tol
                     assert a not in ad.q_values or ad.q_values[a] <= q + tol
-                if ad.depth == target:
-                    assert close(ad.lower, ex.value) and close(ad.upper, ex.value)
-                if separated:
+                assert len(ad.q_values) == min(candidates, len(ex.q_values))
+                if all(ad.lower >= u for a, u in ad.q_upper.items() if a != ad.action):
                     assert ad.action == ex.action
 
 
-def test_adaptive_infinite_horizon_reports_a_bracket():
-    cfg = RestaurantConfig()
-    for belief in mid_episode_beliefs(cfg, 2, seed=4):
-        ad = policies.make("mtp-adaptive", cfg, horizon=None, max_depth=3, time_budget=5).plan(belief)
-        assert np.isfinite(ad.lower) and np.isfinite(ad.upper) and ad.lower <= ad.upper
-        assert policies.make("random", cfg).model.action_mask(belief)[ad.action]
-    with pytest.raises(ValueError, match="infinite"):
-        policies.make("mtp-adaptive", RestaurantConfig(arrival_prob=0.1), horizon=None)
-    with pytest.raises(ValueError, match="infinite"):
-        policies.make("mtp-adaptive", cfg, horizon=None, discount=1.0)
+@pytest.mark.parametrize("cfg", [RestaurantConfig(n_tables=3), RestaurantConfig(n_tables=3, enable_ask=True)],
+                         ids=["N3", "N3-ask"])
+def test_adaptive_is_never_worse_than_its_base_policy(cfg):
+    """Rollout policy improvement: the base policy's own first action is rolled out, so the value
+    acted on is at least the base policy's exact value from the belief."""
+    for belief in mid_episode_beliefs(cfg, 5, seed=17):
+        ad = policies.make("mtp-adaptive", cfg, horizon=24, base_horizon=3, time_budget=None)
+        result = ad.plan(belief)
+        base = rollout_value(ad.model, ad.base.act_belief, belief, 24, ad.discount, ad.tables)
+        assert result.q_values[ad.base_plan(belief)[0]] == pytest.approx(base, rel=1e-12, abs=1e-12)
+        assert result.value >= base - 1e-9 * max(1.0, abs(base))
+
+
+def test_adaptive_counts_to_the_episode_end_in_an_episode():
+    """horizon=None counts the ticks left: max_ticks less the ticks its actions took (tracker)."""
+    cfg = RestaurantConfig(n_tables=2, max_ticks=30)
+    env = RobotEnv(config=cfg)
+    obs, info = env.reset(seed=3)
+    planner = policies.make("mtp-adaptive", cfg, base_horizon=2, time_budget=None)
+    planner.reset()
+    seen = []
+    while True:
+        action = planner.act(obs, info)  # updates the tracker to this observation first
+        left = cfg.max_ticks - planner.tracker.tick
+        assert action == planner.plan(planner.tracker.belief, horizon=max(1, left)).action
+        seen.append(left)
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    assert seen[0] == 30 and seen == sorted(seen, reverse=True) and len(set(seen)) == len(seen)
+    with pytest.raises(ValueError, match=r"mtp-adaptive\.candidates=0"):
+        policies.make("mtp-adaptive", cfg, candidates=0)
 
 
 def test_act_reads_flat_observations_too():
@@ -285,7 +310,7 @@ def test_mtp_memo_kept_across_decisions_never_changes_a_plan(cfg):
     """One planner over many beliefs and horizons (its single-table memo kept, then trimmed) plans
     exactly as a fresh planner per decision: same action, value and Q-values."""
     kept = policies.make("mtp", cfg)
-    adaptive = policies.make("mtp-adaptive", cfg, horizon=6, time_budget=None, max_depth=3)
+    adaptive = policies.make("mtp-adaptive", cfg, horizon=6, time_budget=None, base_horizon=3)
     for k, belief in enumerate(mid_episode_beliefs(cfg, 8, seed=13)):
         h = 2 + k % 3
         if k == 5:
@@ -293,7 +318,7 @@ def test_mtp_memo_kept_across_decisions_never_changes_a_plan(cfg):
         fresh = policies.make("mtp", cfg).plan(belief, horizon=h)
         again = kept.plan(belief, horizon=h)
         assert (again.action, again.value, again.q_values) == (fresh.action, fresh.value, fresh.q_values)
-        fresh_a = policies.make("mtp-adaptive", cfg, horizon=6, time_budget=None, max_depth=3).plan(belief)
+        fresh_a = policies.make("mtp-adaptive", cfg, horizon=6, time_budget=None, base_horizon=3).plan(belief)
         again_a = adaptive.plan(belief)
         assert (again_a.action, again_a.lower, again_a.upper) == (fresh_a.action, fresh_a.lower, fresh_a.upper)
     assert len(kept.tables) > 0

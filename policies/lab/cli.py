@@ -36,7 +36,7 @@ from .outputs import OutputError, OutputLock, prepare_output_dir, remove_stale, 
 from .scenario import ScenarioError, load_config
 from .specs import PolicySpec, parse_spec, parse_specs
 
-DEFAULT_POLICIES = "fcfs,greedy,mtp"
+DEFAULT_POLICIES = "fcfs,whittle,mtp,mtp-adaptive"
 EVALUATE_OUTPUTS = ("results.json", "episodes.csv", "trace.csv", "comparison.png")
 MAX_GIF_FPS = 100  # GIF frame delays are whole hundredths of a second
 
@@ -92,8 +92,8 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--time-budget", type=float, default=None,
                    help="planners' seconds per decision (default: each planner's own; mtp and exhaustive: none)")
     e.add_argument("--discount", type=float, default=0.95, help="per-tick discount for returns and planners (0.95)")
-    e.add_argument("--workers", type=int, default=1,
-                   help="processes (default 1, at most the usable cores); results are identical")
+    e.add_argument("--workers", type=int, default=None,
+                   help="processes (default and at most: the usable cores); results are identical")
     e.add_argument("--out", default="results", help="output folder (default ./results); files of earlier "
                                                      "runs that this run does not write are removed")
     e.add_argument("--trace", action="store_true", help="also write trace.csv, one row per decision")
@@ -125,6 +125,8 @@ def _config_args(p: argparse.ArgumentParser) -> None:
 def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
     _at_least("--episodes", args.episodes, 1)
     _at_least("--seed", args.seed, 0)
+    if args.workers is None:
+        args.workers = _usable_cores()
     _at_least("--workers", args.workers, 1)
     if not 0 < args.discount <= 1:
         raise UsageError(f"--discount {args.discount} must be in (0, 1]")
