@@ -26,8 +26,9 @@ satisfaction distributions. A table sees its own 9 variables, true satisfaction 
 ### Actions
 Robot: 0 is NOOP; table i's action of kind k is `1 + i * K + k`, kinds GOTO, SERVE,
 FOOD_NOT_READY, BE_BACK (, ASK), K = 4 (5 with `enable_ask`). Use `encode_action` /
-`decode_action`. An illegal or out-of-range action follows M15: `IllegalActionError` with
-`illegal_action="raise"` (nothing changes), NOOP plus `illegal_reward` with `"penalize"`.
+`decode_action`. An illegal or out-of-range action follows M15: NOOP plus `illegal_reward` with
+`illegal_action="penalize"` (the env's default unless a config object is passed), or
+`IllegalActionError` with `"raise"` (nothing changes).
 
 ### Rewards
 Each table agent gets its own reward of the decision (the sum of its tick rewards, M7, M11);
@@ -61,7 +62,7 @@ from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 
 from .agents import ROBOT, agent_names, agent_spaces, check_table_action, robot_info, table_agent, table_finished
-from .config import RestaurantConfig, make_config
+from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
 from .spaces import robot_observation, table_observation
@@ -82,7 +83,7 @@ class raw_env(RenderMixin, AECEnv):
     def __init__(self, render_mode: str | None = None, include_belief: bool = False,
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         super().__init__()
-        self.config = make_config(config, **config_fields)
+        self.config = env_config(config, **config_fields)
         self.render_mode = check_render_mode(render_mode, self.config)
         self.include_belief = check_flag("raw_env", "include_belief", include_belief)
         self.coordinator = Coordinator(self.config)

@@ -18,7 +18,7 @@ from typing import Any, Mapping
 from .rewards import log_largest_penalty, max_serve_reward
 from .validate import check_choice, check_flag, check_int, check_real, fail, is_int, is_real, is_sized
 
-__all__ = ["RestaurantConfig", "spread_layout", "make_config", "check_config", "INT32_MAX", "MAX_TABLES", "MAX_SAT"]
+__all__ = ["RestaurantConfig", "spread_layout", "make_config", "env_config", "check_config", "INT32_MAX", "MAX_TABLES", "MAX_SAT"]
 
 Cell = tuple[int, int]
 
@@ -293,6 +293,15 @@ def make_config(config: RestaurantConfig | None = None, **fields: Any) -> Restau
     if not fields:
         return config
     return config.replace(**{k: _tupled(v) for k, v in fields.items()})
+
+
+def env_config(config: RestaurantConfig | None = None, **fields: Any) -> RestaurantConfig:
+    """The config of an env adapter: ``make_config``, except that without a config object
+    ``illegal_action`` defaults to "penalize" (M15), so that checkers and unmasked learners that
+    step random actions are not crashed; a config object passed in keeps its own."""
+    if config is None:
+        fields.setdefault("illegal_action", "penalize")
+    return make_config(config, **fields)
 
 
 def _refuse_unknown(values: dict[str, Any]) -> None:

@@ -10,8 +10,9 @@ vector followed by the flattened belief when ``include_belief``; the mask is the
 
 ### Action
 ``Discrete(n_actions)``, the spec's index scheme (M4). A masked or out-of-range action follows
-M15: ``IllegalActionError`` with ``illegal_action="raise"`` (nothing changes), or NOOP plus
-``illegal_reward`` with ``"penalize"`` (``info["illegal"]`` is True).
+M15: NOOP plus ``illegal_reward`` with ``illegal_action="penalize"`` (``info["illegal"]`` is
+True; the env's default unless a config object is passed), or ``IllegalActionError`` with
+``"raise"`` (nothing changes).
 
 ### Reward
 The decision's total over every table (M7), undiscounted; ``info["tick_rewards"]`` has the
@@ -38,7 +39,7 @@ import numpy as np
 from gymnasium.spaces import Discrete
 
 from .agents import robot_info
-from .config import RestaurantConfig, make_config
+from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
 from .spaces import (check_flat_exact, flat_observation_space, flatten_observation, robot_observation,
@@ -55,7 +56,7 @@ class RobotEnv(RenderMixin, gymnasium.Env):
 
     def __init__(self, render_mode: str | None = None, include_belief: bool = False, obs_mode: str = "dict",
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
-        self.config = make_config(config, **config_fields)
+        self.config = env_config(config, **config_fields)
         check_render_mode(render_mode, self.config)
         check_choice("RobotEnv", "obs_mode", obs_mode, OBS_MODES)
         include_belief = check_flag("RobotEnv", "include_belief", include_belief)

@@ -14,7 +14,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from .agents import ROBOT, agent_names, agent_spaces, check_table_action, robot_info, table_finished
-from .config import RestaurantConfig, make_config
+from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator
 from .render import RENDER_MODES, RenderMixin, check_render_mode
 from .spaces import robot_observation, table_observation
@@ -28,7 +28,7 @@ class parallel_env(RenderMixin, ParallelEnv):
 
     def __init__(self, render_mode: str | None = None, include_belief: bool = False,
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
-        self.config = make_config(config, **config_fields)
+        self.config = env_config(config, **config_fields)
         self.render_mode = check_render_mode(render_mode, self.config)
         self.include_belief = check_flag("parallel_env", "include_belief", include_belief)
         self.coordinator = Coordinator(self.config)

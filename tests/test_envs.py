@@ -36,10 +36,10 @@ def test_pettingzoo_api_and_parallel_api(name):
 def test_pettingzoo_seed_tests(name):
     kw = CONFIGS[name]
     seed_test(lambda render_mode=None: restaurant_marl.env(render_mode=render_mode, **kw), num_cycles=300)
-    # parallel_seed_test samples actions without the mask (PettingZoo 1.28 runs it past the first
-    # step), so, like check_env below, it runs with M15's "penalize"
-    parallel_seed_test(lambda render_mode=None: restaurant_marl.parallel_env(
-        render_mode=render_mode, illegal_action="penalize", **kw), num_cycles=300)
+    # parallel_seed_test samples actions without the mask: it passes on the env's default M15
+    # ("penalize", issue 172), with no argument to know about
+    parallel_seed_test(lambda render_mode=None: restaurant_marl.parallel_env(render_mode=render_mode, **kw),
+                       num_cycles=300)
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
@@ -51,9 +51,23 @@ def test_pettingzoo_render_test(name):
 @pytest.mark.parametrize("name", list(CONFIGS))
 @pytest.mark.parametrize("obs", [{}, {"obs_mode": "flat", "include_belief": True}])
 def test_gymnasium_check_env(name, obs):
-    # check_env samples unmasked actions, so it runs with M15's "penalize"
-    check_env(gymnasium.make(ENV_ID, illegal_action="penalize", **obs, **CONFIGS[name]).unwrapped,
-              skip_render_check=False)
+    # check_env samples unmasked actions: it passes on the env's default M15 ("penalize")
+    check_env(gymnasium.make(ENV_ID, **obs, **CONFIGS[name]).unwrapped, skip_render_check=False)
+
+
+@pytest.mark.parametrize("obs", [{}, {"obs_mode": "flat"}])
+def test_stable_baselines3_check_env_on_default_arguments(obs):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(gymnasium.make(ENV_ID, **obs).unwrapped, warn=True)
+
+
+def test_M15_default_penalize_in_the_adapters_raise_in_the_config():
+    """Adapters built from fields default to "penalize"; a config object keeps its own "raise"."""
+    assert restaurant_marl.RestaurantConfig().illegal_action == "raise"
+    for env in (restaurant_marl.env(), restaurant_marl.parallel_env(), gymnasium.make(ENV_ID)):
+        assert env.unwrapped.config.illegal_action == "penalize"
+    assert restaurant_marl.env(illegal_action="raise").unwrapped.config.illegal_action == "raise"
+    assert gymnasium.make(ENV_ID, config=restaurant_marl.RestaurantConfig()).unwrapped.config.illegal_action == "raise"
 
 
 def test_registered_in_both_registries():
@@ -205,7 +219,7 @@ def test_robot_observation_layout():
 
 # -- M15 in every adapter -------------------------------------------------------------------------
 def test_M15_refused_action_changes_nothing_in_aec_parallel_and_gym():
-    aec = restaurant_marl.env()
+    aec = restaurant_marl.env(illegal_action="raise")
     aec.reset(seed=0)
     def snapshot():
         obs, reward, term, trunc, info = aec.last()
@@ -218,7 +232,7 @@ def test_M15_refused_action_changes_nothing_in_aec_parallel_and_gym():
     assert snapshot() == before
     assert aec.agent_selection == "robot"
 
-    par = restaurant_marl.parallel_env()
+    par = restaurant_marl.parallel_env(illegal_action="raise")
     par.reset(seed=0)
     with pytest.raises(IllegalActionError):
         par.step({"robot": 2, "table_0": 0})
@@ -226,7 +240,7 @@ def test_M15_refused_action_changes_nothing_in_aec_parallel_and_gym():
         par.step({"robot": 0, "table_0": 1})
     assert par.coordinator.tick == 0
 
-    gym = gymnasium.make(ENV_ID)
+    gym = gymnasium.make(ENV_ID, illegal_action="raise")
     gym.reset(seed=0)
     with pytest.raises(IllegalActionError, match="Legal actions"):
         gym.step(2)  # masked: SERVE(0) from the door
@@ -234,7 +248,7 @@ def test_M15_refused_action_changes_nothing_in_aec_parallel_and_gym():
 
 
 def test_M15_penalize_in_the_gym_env():
-    env = gymnasium.make(ENV_ID, illegal_action="penalize")
+    env = gymnasium.make(ENV_ID)  # the default
     env.reset(seed=0)
     _, reward, _, _, info = env.step(2)
     assert info["illegal"] and info["ticks"] == 1
