@@ -50,12 +50,12 @@ def table(key: str, specs: list[str], episodes: int, slow: int, seed: int, worke
     first = BeliefModel(cfg).initial_belief()
     bounds = value_bounds(cfg, first) if cfg.n_tables <= 6 else None
     print(f"\n## {key}: {SCENARIOS[key]}, seeds from {seed}, discount 0.95")
-    print(f"{'policy':<24} {'n':>4} {'discounted return (95% CI)':>30} {'vs best (95% CI)':>28} "
+    print(f"{'policy':<28} {'n':>4} {'discounted return (95% CI)':>30} {'vs best (95% CI)':>28} "
           f"{'mean s':>8} {'p95 s':>8}")
     for spec, s in stats.items():
         r, d = s["discounted_return"], s["decision_seconds"]
         vs = "best" if spec == best else _diff(paired_difference(results, best, spec), negate=True)
-        print(f"{spec:<24} {r['n']:>4} {r['mean']:>9.1f} [{r['ci95'][0]:>8.1f}, {r['ci95'][1]:>8.1f}] {vs:>28} "
+        print(f"{spec:<28} {r['n']:>4} {r['mean']:>9.1f} [{r['ci95'][0]:>8.1f}, {r['ci95'][1]:>8.1f}] {vs:>28} "
               f"{d['mean']:>8.4f} {d['p95']:>8.4f}")
     if bounds is not None:
         gap = bounds.upper - stats[best]["discounted_return"]["mean"]

@@ -2,8 +2,8 @@
 
 A fixed-horizon plan does not see what comes after its horizon: one that ends just after a
 serve misses the penalties that follow (docs/planners.md, the horizon tables). This planner
-keeps MTP as its *base policy* and looks further: MTP at its default horizon ranks the first
-actions, and the best ``candidates`` of them are each valued exactly, on the belief, by
+keeps MTP as its *base policy* and looks further: MTP at h = 6 (or its shorter default) ranks
+the first actions, and the best ``candidates`` of them are each valued exactly, on the belief, by
 playing them and then the base policy to the end of the target horizon (by default the
 episode's end, ``max_ticks``; ``rollout_value``: expectations, no sampling). It acts on the
 best of those values, which are values of real policies, hence certified lower bounds; the
@@ -43,19 +43,23 @@ class AdaptiveMTPPlanner(MTPPlanner):
 
     ``horizon``: the ticks the values count; None (default) counts to the episode's end, the
     ``max_ticks`` of the config less the ticks played (``plan(belief)`` alone counts
-    ``max_ticks``), at most ``max_target``. ``base_horizon``: the base MTP's horizon (None: MTP's default for the config).
-    ``candidates``: how many of the base's best first actions are rolled out.
+    ``max_ticks``), at most ``max_target``. ``base_horizon``: the base MTP's horizon (None:
+    6, or MTP's default for the config where that is shorter). ``candidates``: how many of the base's best first actions
+    are rolled out.
     """
 
     name = "mtp-adaptive"
     max_target = 10**6  # ticks of a target horizon; only the base policy's horizon is searched
+    default_base_horizon = 6  # at N = 3 its rollouts beat MTP at h = 6 and 8 (docs/planners.md), at p95 0.28 s
 
     def __init__(self, config, horizon: int | None = None, discount: float = 0.95, time_budget: float | None = 0.5,
                  base_horizon: int | None = None, candidates: int = 3, relax_cap: int = 6,
                  seed: int | None = None) -> None:
         self._to_end = horizon is None
-        super().__init__(config, min(config.max_ticks, self.max_target) if horizon is None else horizon, discount, time_budget,
-                         relax_cap, seed)
+        target = min(config.max_ticks, self.max_target) if horizon is None else horizon
+        super().__init__(config, target, discount, time_budget, relax_cap, seed)
+        if base_horizon is None:
+            base_horizon = min(self.default_base_horizon, MTPPlanner.default_horizon_for(config))
         self.base = MTPPlanner(config, base_horizon, discount, None, relax_cap)
         self.base.tables = self.tables  # one single-table memo for both
         self.candidates = check_int(self.name, "candidates", candidates, 1, config.n_actions,
@@ -101,10 +105,12 @@ class AdaptiveMTPPlanner(MTPPlanner):
             return self._timed_out(belief, target, {}, 0, start)
         rest = (a for a in self.model.legal_actions(belief) if a != base_action)  # MTP's pruned actions last
         order = [base_action] + sorted(rest, key=lambda a: (-ranking.get(a, -math.inf), a))
-        lower: dict[int, float] = {}
+        upper = self._upper(belief, target, deadline)  # {} if it did not fit: nothing is known above
+
         def choose(b: BeliefState) -> int:
             return self.base_plan(b, deadline)[0]
 
+        lower: dict[int, float] = {}
         for a in order[:self.candidates]:
             if self.model.duration(belief, a) > target:
                 continue
@@ -113,7 +119,7 @@ class AdaptiveMTPPlanner(MTPPlanner):
                                          deadline=deadline)
             except PlannerTimeout:
                 break
-        upper = self._upper(belief, target, deadline)
+        bounded = bool(upper)
         if not lower:  # the base action, valued (in a grace period) as if every table were then left alone
             self._grace()
             try:
@@ -121,9 +127,9 @@ class AdaptiveMTPPlanner(MTPPlanner):
                                       first=base_action, max_decisions=1)
             except PlannerTimeout:
                 return self._timed_out(belief, target, {}, 0, start, max(upper.values(), default=math.inf))
+            high = max(max(upper.values()), value) if bounded else math.inf
             return PlanResult(base_action, value, {base_action: value}, 0, time.perf_counter() - start,
-                              timed_out=True, lower=value, upper=max(max(upper.values(), default=math.inf), value),
-                              depth=0, q_upper=upper)
+                              timed_out=True, lower=value, upper=high, depth=0, q_upper=upper)
         action = best_action(lower)
         for a, q in lower.items():  # float noise never inverts a bracket
             upper[a] = max(upper.get(a, -math.inf), q)
@@ -132,7 +138,7 @@ class AdaptiveMTPPlanner(MTPPlanner):
             magnitude = self.tables.magnitude(belief, target)
         except PlannerTimeout:  # no time left even for that: the value's own size
             magnitude = abs(lower[action])
-        low, high = self._bracket(lower[action], max(upper.values()), magnitude)
+        low, high = self._bracket(lower[action], max(upper.values()) if bounded else math.inf, magnitude)
         return PlanResult(action, lower[action], lower, len(lower), time.perf_counter() - start,
                           timed_out=time.perf_counter() > deadline, lower=low, upper=high, depth=target,
                           q_upper=upper)
@@ -150,7 +156,6 @@ class AdaptiveMTPPlanner(MTPPlanner):
             return {a: base + g for a, g in search.root_all().items()}
         except PlannerTimeout:
             return {}
-
 
 
 def _noop(belief: BeliefState) -> int:

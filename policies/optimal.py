@@ -59,8 +59,8 @@ class OptimalPlanner(MTPPlanner):
         belief is the one it predicted (always, but for a belief built by hand)."""
         left = max(1, self.config.max_ticks - self.tracker.tick)
         if self._episode is None or self._episode[2] != belief:
-            self._episode = (GainSearch(self, belief, target=left, depth=left, tables=self.tables), (0, belief.robot, {}),
-                             belief)
+            search = GainSearch(self, belief, target=left, depth=left, tables=self.tables)
+            self._episode = (search, (0, belief.robot, {}), belief)
         search, (tick, robot, touched), _ = self._episode
         exact, _, _ = search._expand(tick, robot, touched, root=True)
         action = best_action(exact)

@@ -6,8 +6,9 @@ time at which attending it now is exactly as good as leaving it alone, in its si
 relaxation (:mod:`policies.single_table`: satisfaction revealed after this move, a robot of its
 own that pays the price for every tick it spends on the table). Attending means the best legal
 local action when the robot is at the table, and the trip there (its real duration and travel
-reward, M6 and M11: the correction for travel) when it is not; leaving alone means NOOP. The
-first move is chosen on the belief, the continuation knows the sat, over ``horizon`` ticks.
+reward, M6 and M11: the correction for travel) when it is not; leaving alone means the table
+left to itself for good (``passive="alone"``, the default) or NOOP for one tick (``"noop"``).
+The first move is chosen on the belief, the continuation knows the sat, over ``horizon`` ticks.
 
 The robot attends the table with the highest index, and there does the local action that is
 best at the runner-up's index (what the robot's time is worth elsewhere); with every index at
@@ -21,29 +22,28 @@ chunk serves them all). A decision is then a dictionary lookup per table.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from restaurant_marl import NOOP, BeliefState, Kind, encode_action
-from restaurant_marl.validate import check_int, check_real
+from restaurant_marl.validate import check_choice, check_int, check_real
 
 from .base import Policy
 from .layout import Layout
 from .single_table import TableMDP, TableStates
 
-__all__ = ["WhittlePolicy", "TableIndex", "PRICES"]
+__all__ = ["WhittlePolicy", "TableIndex", "PRICES", "PASSIVE"]
 
 PRICES = np.concatenate([[0.0], 0.25 * 2.0 ** np.arange(32)])  # 0 and 0.25 .. 2**29 per robot tick
 _LOCAL_KINDS = (Kind.SERVE, Kind.FOOD_NOT_READY, Kind.BE_BACK)  # single_table's local ticks, in order
+PASSIVE = ("alone", "noop")
 _CACHE_LIMIT = 20_000  # observed states whose Q-values are kept (a few KB each)
 
 
 class TableIndex:
     """The Whittle index of one table's belief, for one config, discount and index horizon."""
 
-    def __init__(self, config, discount: float, horizon: int, reach: int) -> None:
-        self.config, self.horizon, self.reach = config, horizon, reach
+    def __init__(self, config, discount: float, horizon: int, reach: int, passive: str = "alone") -> None:
+        self.config, self.horizon, self.reach, self.passive = config, horizon, reach, passive
         self.layout = Layout(config)
         self._returns = self.layout.cheapest_trips()
         cells = (config.robot_start,) + tuple(config.table_positions)
@@ -55,7 +55,6 @@ class TableIndex:
         self._rows: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}  # obs -> (Q[move, price, sat], legal)
         self._index: dict[tuple, float] = {}
         self.chunks = 0  # inductions run, for benchmarks
-        self.passive = "alone"
 
     def index(self, obs: tuple[int, ...], sat: tuple[float, ...], trip: tuple[int, float] | None) -> float:
         """The index of a table in ``obs`` with sat distribution ``sat``; ``trip`` is the robot's
@@ -134,19 +133,21 @@ class WhittlePolicy(Policy):
     """Attend the table with the highest Whittle index (module docstring).
 
     ``horizon``: ticks of the single-table relaxation behind an index; ``reach``: how far from
-    a chunk's root its values serve (a larger reach, fewer and larger inductions).
+    a chunk's root its values serve (a larger reach, fewer and larger inductions); ``passive``:
+    what attending is compared with, the table left alone for good ("alone") or for one tick
+    ("noop", the textbook index; in this model it delays every serve, docs/planners.md).
     """
 
     name = "whittle"
 
-    def __init__(self, config, discount: float = 0.95, horizon: int = 8, reach: int = 20,
+    def __init__(self, config, discount: float = 0.95, horizon: int = 8, reach: int = 20, passive: str = "alone",
                  seed: int | None = None) -> None:
         self.discount = check_real(self.name, "discount", discount, 0.0, 1.0, "a number in (0, 1]", low_open=True)
         self.horizon = check_int(self.name, "horizon", horizon, 1, 100, "an int in [1, 100] (ticks)")
         self.reach = check_int(self.name, "reach", reach, 0, 100, "an int in [0, 100] (ticks)")
+        self.passive = check_choice(self.name, "passive", passive, PASSIVE)
         super().__init__(config, seed)
-        self.threshold = -math.inf
-        self.indices = TableIndex(config, self.discount, self.horizon, self.reach)
+        self.indices = TableIndex(config, self.discount, self.horizon, self.reach, self.passive)
         self.layout = self.indices.layout
 
     def table_indices(self, belief: BeliefState) -> list[float]:
@@ -161,7 +162,7 @@ class WhittlePolicy(Policy):
     def act_belief(self, belief: BeliefState) -> int:
         indices = self.table_indices(belief)
         best = max(range(len(indices)), key=lambda i: (indices[i], -i))
-        if not indices[best] > self.threshold:
+        if not indices[best] > 0.0:
             return NOOP
         if belief.robot != self.config.table_positions[best]:
             return encode_action(self.config, Kind.GOTO, best)

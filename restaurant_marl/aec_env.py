@@ -9,7 +9,7 @@
 | Agents             | `["robot", "table_0", ..., "table_{N-1}"]`                        |
 | Agents             | N + 1 (N = `n_tables`, default 3)                                 |
 | Action shape       | robot: Discrete(`n_actions`) = Discrete(1 + N * K); tables: Discrete(1) |
-| Observation shape  | robot: Dict(observation (2 + 8N [+ N],), action_mask (n_actions,)[, belief (N, sat_max + 1)]); tables: Dict(observation (9,), action_mask (1,)) |
+| Observation shape  | robot: Dict(observation (2 + 8N [+ N],), action_mask (n_actions,)[, belief (N, sat_max + 1)]); tables: Dict(observation (9,), action_mask (1,)); `obs_mode="flat"`: float32 Box (2 + 8N [+ N] [+ N(sat_max + 1)],), tables (9,) |
 
 One robot waiter serves N tables. The robot is the acting agent; every table is an
 environment agent that lives by its own hidden Markov chain (`docs/spec.md`).
@@ -22,6 +22,9 @@ See :mod:`restaurant_marl.observation` for the exact layout. The robot sees its 
 table's observed variables (never the hidden satisfaction), the ASK readings when `enable_ask`,
 and `action_mask` (M5). `include_belief=True` adds `belief`, the exact N x (sat_max + 1)
 satisfaction distributions. A table sees its own 9 variables, true satisfaction included.
+`obs_mode="flat"` gives every agent one float32 vector instead (the robot's `observation` then
+`belief`; the robot's `action_mask` moves to `infos["robot"]["action_mask"]`), which an MLP
+policy takes as it is.
 
 ### Actions
 Robot: 0 is NOOP; table i's action of kind k is `1 + i * K + k`, kinds GOTO, SERVE,
@@ -45,7 +48,7 @@ Robot: `ticks` (of the last decision), `tick` (elapsed), `tick_rewards`, `readin
 or -1), `illegal`. Tables: `{}`.
 
 ### Arguments
-`env(render_mode=None, include_belief=False, config=None, **config_fields)`: any
+`env(render_mode=None, include_belief=False, obs_mode="dict", config=None, **config_fields)`: any
 `RestaurantConfig` field (`n_tables=5`, `enable_ask=True`, ...), or a whole `config`.
 `render_mode` in `"ansi"`, `"rgb_array"`, `"human"` (needs `pip install ".[human]"`).
 
@@ -61,12 +64,13 @@ import numpy as np
 from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 
-from .agents import ROBOT, agent_names, agent_spaces, check_table_action, robot_info, table_agent, table_finished
+from .agents import (ROBOT, agent_names, agent_observation, agent_spaces, check_table_action, robot_info, table_agent,
+                     table_finished)
 from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import robot_observation, table_observation
-from .validate import check_flag
+from .spaces import OBS_MODES, check_flat_exact, robot_observation, table_observation
+from .validate import check_choice, check_flag
 
 __all__ = ["env", "raw_env"]
 
@@ -80,16 +84,19 @@ class raw_env(RenderMixin, AECEnv):
     metadata = {"render_modes": list(RENDER_MODES), "name": "waiting_tables_v0",
                 "is_parallelizable": True, "render_fps": 4}
 
-    def __init__(self, render_mode: str | None = None, include_belief: bool = False,
+    def __init__(self, render_mode: str | None = None, include_belief: bool = False, obs_mode: str = "dict",
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         super().__init__()
         self.config = env_config(config, **config_fields)
         self.render_mode = check_render_mode(render_mode, self.config)
         self.include_belief = check_flag("raw_env", "include_belief", include_belief)
+        self.obs_mode = check_choice("raw_env", "obs_mode", obs_mode, OBS_MODES)
+        if obs_mode == "flat":
+            check_flat_exact(self.config)
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
         self._index = {a: i - 1 for i, a in enumerate(self.possible_agents)}
-        self.observation_spaces, self.action_spaces = agent_spaces(self.config, include_belief)
+        self.observation_spaces, self.action_spaces = agent_spaces(self.config, include_belief, obs_mode)
 
     def observation_space(self, agent: str):
         return self.observation_spaces[agent]
@@ -105,14 +112,16 @@ class raw_env(RenderMixin, AECEnv):
         self.terminations = dict.fromkeys(self.agents, False)
         self.truncations = dict.fromkeys(self.agents, False)
         self.infos = {a: {} for a in self.agents}
-        self.infos[ROBOT] = robot_info(self.coordinator, None)
+        self.infos[ROBOT] = self._robot_info(None)
         self.agent_selection = ROBOT
         self._rewards_dirty = False
         self._robot_obs = None
         if self.render_mode == "human":
             self.render()
 
-    def observe(self, agent: str) -> dict[str, np.ndarray]:
+    def observe(self, agent: str) -> dict[str, np.ndarray] | np.ndarray:
+        if self.obs_mode == "flat":
+            return agent_observation(self.coordinator, agent, self.include_belief, "flat")
         if agent == ROBOT:
             if self._robot_obs is None:
                 self._robot_obs = robot_observation(self.coordinator, self.include_belief)
@@ -156,7 +165,7 @@ class raw_env(RenderMixin, AECEnv):
             agent = table_agent(i)
             if agent in self.rewards:
                 self.rewards[agent] = float(r)
-        self.infos[ROBOT] = robot_info(self.coordinator, result)
+        self.infos[ROBOT] = self._robot_info(result)
         for agent in self.agents:
             if agent != ROBOT and table_finished(self.coordinator, self._index[agent]):
                 self.terminations[agent] = True
@@ -166,6 +175,12 @@ class raw_env(RenderMixin, AECEnv):
             self.truncations = dict.fromkeys(self.agents, True)
         if self.render_mode == "human":
             self.render()
+
+    def _robot_info(self, result: StepResult | None) -> dict[str, Any]:
+        info = robot_info(self.coordinator, result)
+        if self.obs_mode == "flat":  # the flat observation has no room for the mask
+            info["action_mask"] = self.coordinator.action_mask()
+        return info
 
     def _next_live(self, agent: str) -> str:
         order = self.agents

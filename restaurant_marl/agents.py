@@ -4,18 +4,21 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from gymnasium.spaces import Discrete, Space
 
 from .actions import IllegalActionError
 from .codes import Request
 from .config import RestaurantConfig
 from .coordinator import Coordinator, StepResult
-from .spaces import robot_observation_space, table_observation_space
+from .spaces import (OBS_MODES, flat_observation_space, flat_table_observation_space, flatten_observation,
+                     robot_observation, robot_observation_space, table_observation, table_observation_space)
 from .table import REQUEST
 from .validate import is_int
 
-__all__ = ["ROBOT", "table_agent", "agent_names", "agent_spaces", "table_finished", "robot_info",
-           "check_table_action"]
+__all__ = ["ROBOT", "OBS_MODES", "table_agent", "agent_names", "agent_spaces", "agent_observation",
+           "table_finished", "robot_info", "check_table_action"]
 
 ROBOT = "robot"
 
@@ -24,17 +27,35 @@ def table_agent(i: int) -> str:
     return f"table_{i}"
 
 
+def table_index(agent: str) -> int:
+    """The table of a table agent's name (``"table_3"`` -> 3)."""
+    return int(agent.removeprefix("table_"))
+
+
 def agent_names(config: RestaurantConfig) -> list[str]:
     """``["robot", "table_0", ..., "table_{N-1}"]``: the robot first."""
     return [ROBOT] + [table_agent(i) for i in range(config.n_tables)]
 
 
-def agent_spaces(config: RestaurantConfig, include_belief: bool) -> tuple[dict[str, Space], dict[str, Space]]:
-    """Every agent's observation space (one object per kind) and its own action space."""
-    robot_obs, table_obs = robot_observation_space(config, include_belief), table_observation_space(config)
+def agent_spaces(config: RestaurantConfig, include_belief: bool,
+                 obs_mode: str = "dict") -> tuple[dict[str, Space], dict[str, Space]]:
+    """Every agent's observation space (one object per kind) and its own action space; with
+    ``obs_mode="flat"`` float32 Boxes (the robot's mask then travels in its info)."""
+    if obs_mode == "flat":
+        robot_obs, table_obs = flat_observation_space(config, include_belief), flat_table_observation_space(config)
+    else:
+        robot_obs, table_obs = robot_observation_space(config, include_belief), table_observation_space(config)
     names = agent_names(config)
     return ({a: robot_obs if a == ROBOT else table_obs for a in names},
             {a: Discrete(config.n_actions if a == ROBOT else 1) for a in names})
+
+
+def agent_observation(coord: Coordinator, agent: str, include_belief: bool, obs_mode: str) -> Any:
+    """One agent's observation now, as its space says."""
+    obs = robot_observation(coord, include_belief) if agent == ROBOT else table_observation(coord, table_index(agent))
+    if obs_mode == "dict":
+        return obs
+    return flatten_observation(obs) if agent == ROBOT else obs["observation"].astype(np.float32)
 
 
 def table_finished(coord: Coordinator, i: int) -> bool:

@@ -18,7 +18,8 @@ from typing import Any, Mapping
 from .rewards import log_largest_penalty, max_serve_reward
 from .validate import check_choice, check_flag, check_int, check_real, fail, is_int, is_real, is_sized
 
-__all__ = ["RestaurantConfig", "spread_layout", "make_config", "env_config", "check_config", "INT32_MAX", "MAX_TABLES", "MAX_SAT"]
+__all__ = ["RestaurantConfig", "spread_layout", "make_config", "env_config",
+           "check_config", "INT32_MAX", "MAX_TABLES", "MAX_SAT"]
 
 Cell = tuple[int, int]
 

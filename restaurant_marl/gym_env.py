@@ -42,13 +42,11 @@ from .agents import robot_info
 from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import (check_flat_exact, flat_observation_space, flatten_observation, robot_observation,
+from .spaces import (OBS_MODES, check_flat_exact, flat_observation_space, flatten_observation, robot_observation,
                      robot_observation_space)
 from .validate import check_choice, check_flag
 
 __all__ = ["RobotEnv", "OBS_MODES"]
-
-OBS_MODES = ("dict", "flat")
 
 
 class RobotEnv(RenderMixin, gymnasium.Env):

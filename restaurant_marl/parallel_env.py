@@ -13,12 +13,12 @@ from typing import Any
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from .agents import ROBOT, agent_names, agent_spaces, check_table_action, robot_info, table_finished
+from .agents import ROBOT, agent_names, agent_observation, agent_spaces, check_table_action, robot_info, table_finished
 from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import robot_observation, table_observation
-from .validate import check_flag
+from .spaces import OBS_MODES, check_flat_exact
+from .validate import check_choice, check_flag
 
 __all__ = ["parallel_env"]
 
@@ -26,15 +26,18 @@ __all__ = ["parallel_env"]
 class parallel_env(RenderMixin, ParallelEnv):
     metadata = {"render_modes": list(RENDER_MODES), "name": "waiting_tables_v0", "render_fps": 4}
 
-    def __init__(self, render_mode: str | None = None, include_belief: bool = False,
+    def __init__(self, render_mode: str | None = None, include_belief: bool = False, obs_mode: str = "dict",
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         self.config = env_config(config, **config_fields)
         self.render_mode = check_render_mode(render_mode, self.config)
         self.include_belief = check_flag("parallel_env", "include_belief", include_belief)
+        self.obs_mode = check_choice("parallel_env", "obs_mode", obs_mode, OBS_MODES)
+        if obs_mode == "flat":
+            check_flat_exact(self.config)
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
         self.agents = self.possible_agents[:]
-        self.observation_spaces, self.action_spaces = agent_spaces(self.config, include_belief)
+        self.observation_spaces, self.action_spaces = agent_spaces(self.config, include_belief, obs_mode)
         self._index = {a: i - 1 for i, a in enumerate(self.possible_agents)}
 
     def observation_space(self, agent: str):
@@ -43,16 +46,20 @@ class parallel_env(RenderMixin, ParallelEnv):
     def action_space(self, agent: str):
         return self.action_spaces[agent]
 
-    def _observe(self, agent: str) -> dict[str, np.ndarray]:
-        if agent == ROBOT:
-            return robot_observation(self.coordinator, self.include_belief)
-        return table_observation(self.coordinator, self._index[agent])
+    def _observe(self, agent: str) -> dict[str, np.ndarray] | np.ndarray:
+        return agent_observation(self.coordinator, agent, self.include_belief, self.obs_mode)
+
+    def _robot_info(self, result) -> dict[str, Any]:
+        info = robot_info(self.coordinator, result)
+        if self.obs_mode == "flat":  # the flat observation has no room for the mask
+            info["action_mask"] = self.coordinator.action_mask()
+        return info
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         self.coordinator.reset(seed)
         self.agents = self.possible_agents[:]
         infos = {a: {} for a in self.agents}
-        infos[ROBOT] = robot_info(self.coordinator, None)
+        infos[ROBOT] = self._robot_info(None)
         if self.render_mode == "human":
             self.render()
         return {a: self._observe(a) for a in self.agents}, infos
@@ -79,7 +86,7 @@ class parallel_env(RenderMixin, ParallelEnv):
             truncations[agent] = result.truncated
         observations = {a: self._observe(a) for a in self.agents}
         infos = {a: {} for a in self.agents}
-        infos[ROBOT] = robot_info(self.coordinator, result)
+        infos[ROBOT] = self._robot_info(result)
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
         if self.render_mode == "human":
             self.render()

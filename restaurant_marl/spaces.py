@@ -20,6 +20,7 @@ __all__ = ["robot_observation_space", "table_observation_space", "robot_observat
            "table_observation", "flat_observation_space", "flatten_observation", "check_flat_exact",
            "FLOAT32_EXACT"]
 
+OBS_MODES = ("dict", "flat")  # the adapters' observation forms: a Dict, or one float32 vector
 FLOAT32_EXACT = 2**24  # the largest integer below which every integer is a float32
 
 
@@ -65,6 +66,12 @@ def flat_observation_space(config: RestaurantConfig, include_belief: bool = Fals
     low = np.concatenate([low, np.zeros(size)]).astype(np.float32)
     high = np.concatenate([high, np.ones(size)]).astype(np.float32)
     return spaces.Box(low, high, dtype=np.float32)
+
+
+def flat_table_observation_space(config: RestaurantConfig) -> spaces.Box:
+    """A table's observation as one ``float32`` vector (its 9 variables; its only action is 0)."""
+    low, high = table_obs_bounds(config)
+    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 def check_flat_exact(config: RestaurantConfig) -> None:

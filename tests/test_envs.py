@@ -55,6 +55,30 @@ def test_gymnasium_check_env(name, obs):
     check_env(gymnasium.make(ENV_ID, **obs, **CONFIGS[name]).unwrapped, skip_render_check=False)
 
 
+@pytest.mark.parametrize("kw", [{"obs_mode": "flat"}, {"obs_mode": "flat", "include_belief": True, "n_tables": 2}])
+def test_pettingzoo_checkers_with_flat_observations(kw):
+    """obs_mode="flat" in both PettingZoo adapters: float32 Boxes per agent, the robot's mask in its info."""
+    api_test(restaurant_marl.env(**kw), num_cycles=200)
+    parallel_api_test(restaurant_marl.parallel_env(**kw), num_cycles=200)
+    seed_test(lambda render_mode=None: restaurant_marl.env(render_mode=render_mode, **kw), num_cycles=100)
+    parallel_seed_test(lambda render_mode=None: restaurant_marl.parallel_env(render_mode=render_mode, **kw),
+                       num_cycles=100)
+    env = restaurant_marl.env(**kw)
+    env.reset(seed=0)
+    obs, _, _, _, info = env.last()
+    assert obs.dtype == np.float32 and env.observation_space("robot").contains(obs)
+    assert np.array_equal(info["action_mask"], env.unwrapped.coordinator.action_mask())
+    dict_env = restaurant_marl.env(**{**kw, "obs_mode": "dict"})
+    dict_env.reset(seed=0)
+    assert np.array_equal(obs[:len(dict_env.observe("robot")["observation"])], dict_env.observe("robot")["observation"])
+    par = restaurant_marl.parallel_env(**kw)
+    observations, infos = par.reset(seed=0)
+    assert all(par.observation_space(a).contains(o) for a, o in observations.items())
+    assert "action_mask" in infos["robot"]
+    with pytest.raises(ValueError, match=r"obs_mode='pixels' is invalid"):
+        restaurant_marl.env(obs_mode="pixels")
+
+
 @pytest.mark.parametrize("obs", [{}, {"obs_mode": "flat"}])
 def test_stable_baselines3_check_env_on_default_arguments(obs):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")

@@ -81,6 +81,15 @@ def test_whittle_attends_the_highest_index(cfg):
         c.step(a)
 
 
+def test_whittle_passive_noop_is_the_one_tick_comparison(cfg):
+    """passive="noop" compares attending with one NOOP tick: at the first belief, where a robot of
+    the table's own could as well come a tick later, attending pays less than under "alone"."""
+    b = BeliefModel(cfg).initial_belief()
+    alone = policies.make("whittle", cfg).table_indices(b)
+    noop = policies.make("whittle", cfg, passive="noop").table_indices(b)
+    assert all(n < a for n, a in zip(noop, alone))
+
+
 def test_whittle_scales_to_many_tables():
     cfg = RestaurantConfig(n_tables=100)
     p, c = policies.make("whittle", cfg), Coordinator(cfg, seed=0)
@@ -91,7 +100,7 @@ def test_whittle_scales_to_many_tables():
 
 @pytest.mark.parametrize("kwargs,field", [({"horizon": 0}, "horizon"), ({"horizon": 101}, "horizon"),
                                           ({"reach": -1}, "reach"), ({"discount": 0}, "discount"),
-                                          ({"horizon": 2.0}, "horizon")])
+                                          ({"horizon": 2.0}, "horizon"), ({"passive": "never"}, "passive")])
 def test_whittle_arguments_are_validated(cfg, kwargs, field):
     with pytest.raises(ValueError, match=rf"whittle\.{field}=.*allowed"):
         policies.make("whittle", cfg, **kwargs)
