@@ -2,8 +2,8 @@
 
 A fixed-horizon plan does not see what comes after its horizon: one that ends just after a
 serve misses the penalties that follow (docs/planners.md, the horizon tables). This planner
-keeps MTP as its *base policy* and looks further: MTP at h = 6 (or its shorter default) ranks
-the first actions, and the best ``candidates`` of them are each valued exactly, on the belief, by
+keeps MTP as its *base policy* and looks further: MTP at its default horizon ranks the first
+actions, and the best ``candidates`` of them are each valued exactly, on the belief, by
 playing them and then the base policy to the end of the target horizon (by default the
 episode's end, ``max_ticks``; ``rollout_value``: expectations, no sampling). It acts on the
 best of those values, which are values of real policies, hence certified lower bounds; the
@@ -18,7 +18,8 @@ valued in rank order; when even the base action's value does not fit, it acts as
 policy does, reporting the value of that action followed by leaving every table alone; and
 when the base policy itself does not decide in time, it leaves every table alone (NOOP). Those
 fallback values get a grace period as long as the budget (a few single-table sums), after
-which they are -inf, as every planner's are when not even leaving the tables alone was valued.
+which they are -inf, as every planner's are when not even leaving the tables alone was valued
+(it still plays the base action).
 """
 
 from __future__ import annotations
@@ -44,13 +45,12 @@ class AdaptiveMTPPlanner(MTPPlanner):
     ``horizon``: the ticks the values count; None (default) counts to the episode's end, the
     ``max_ticks`` of the config less the ticks played (``plan(belief)`` alone counts
     ``max_ticks``), at most ``max_target``. ``base_horizon``: the base MTP's horizon (None:
-    6, or MTP's default for the config where that is shorter). ``candidates``: how many of the base's best first actions
+    MTP's default for the config). ``candidates``: how many of the base's best first actions
     are rolled out.
     """
 
     name = "mtp-adaptive"
     max_target = 10**6  # ticks of a target horizon; only the base policy's horizon is searched
-    default_base_horizon = 6  # at N = 3 its rollouts beat MTP at h = 6 and 8 (docs/planners.md), at p95 0.28 s
 
     def __init__(self, config, horizon: int | None = None, discount: float = 0.95, time_budget: float | None = 0.5,
                  base_horizon: int | None = None, candidates: int = 3, relax_cap: int = 6,
@@ -58,8 +58,13 @@ class AdaptiveMTPPlanner(MTPPlanner):
         self._to_end = horizon is None
         target = min(config.max_ticks, self.max_target) if horizon is None else horizon
         super().__init__(config, target, discount, time_budget, relax_cap, seed)
+        if self._to_end:
+            self.horizon = None  # as given: the episode's end, however much of it is left
         if base_horizon is None:
-            base_horizon = min(self.default_base_horizon, MTPPlanner.default_horizon_for(config))
+            base_horizon = MTPPlanner.default_horizon_for(config)
+        base_horizon = check_int(self.name, "base_horizon", base_horizon, 1, MTPPlanner.max_unbudgeted_horizon,
+                                 f"None or an int in [1, {MTPPlanner.max_unbudgeted_horizon}] (ticks: the base MTP "
+                                 "plans every decision of every rollout without a budget)")
         self.base = MTPPlanner(config, base_horizon, discount, None, relax_cap)
         self.base.tables = self.tables  # one single-table memo for both
         self.candidates = check_int(self.name, "candidates", candidates, 1, config.n_actions,
@@ -72,8 +77,14 @@ class AdaptiveMTPPlanner(MTPPlanner):
                          f"None (the episode's end) or an int in [1, {self.max_target}] (ticks)")
 
     @classmethod
-    def default_horizon_for(cls, config) -> int:
-        return min(config.max_ticks, cls.max_target)
+    def default_horizon_for(cls, config) -> None:
+        """None: the default counts to the episode's end, whatever is left of it."""
+        return None
+
+    @property
+    def target(self) -> int:
+        """A plan's ticks by default: ``horizon``, or ``max_ticks`` (at most ``max_target``)."""
+        return min(self.config.max_ticks, self.max_target) if self._to_end else self.horizon
 
     def act_belief(self, belief: BeliefState) -> int:
         if self._to_end:
@@ -125,8 +136,8 @@ class AdaptiveMTPPlanner(MTPPlanner):
             try:
                 value = rollout_value(self.model, _noop, belief, target, self.discount, self.tables,
                                       first=base_action, max_decisions=1)
-            except PlannerTimeout:
-                return self._timed_out(belief, target, {}, 0, start, max(upper.values(), default=math.inf))
+            except PlannerTimeout:  # the base decided: follow it, its value unknown
+                value = -math.inf
             high = max(max(upper.values()), value) if bounded else math.inf
             return PlanResult(base_action, value, {base_action: value}, 0, time.perf_counter() - start,
                               timed_out=True, lower=value, upper=high, depth=0, q_upper=upper)

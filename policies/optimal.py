@@ -7,17 +7,18 @@ heuristic) with the target and the depth both the episode's remaining ticks. One
 the whole episode: each decision expands the node the previous one led to, and the memo of the
 first decision's search already holds most of what it needs. Configs it cannot solve are
 refused at construction: ASK readings and arrivals branch the belief, and ``max_ticks`` beyond
-``max_target`` recurses too deep. docs/planners.md reports for which N it finishes.
+``max_target`` (100, as for every exact search) recurses too deep. Within that it is exact but
+may not finish: docs/planners.md reports for which N and ticks it does. docs/planners.md reports for which N it finishes.
 """
 
 from __future__ import annotations
 
 import time
 
-from restaurant_marl import BeliefState
+from restaurant_marl import NOOP, BeliefState
 from restaurant_marl.validate import check_int, fail
 
-from .base import PlanResult, best_action
+from .base import MAX_HORIZON, PlanResult, best_action
 from .mtp import GainSearch, MTPPlanner
 
 __all__ = ["OptimalPlanner"]
@@ -29,7 +30,7 @@ class OptimalPlanner(MTPPlanner):
     """The optimal policy of M7 over the rest of the episode (module docstring); no time budget."""
 
     name = "optimal"
-    max_target = 400  # ticks: the search recurses once per decision
+    max_target = MAX_HORIZON  # ticks: the search recurses a few frames per decision, like every exact search
 
     def __init__(self, config, discount: float = 0.95, relax_cap: int = 6, seed: int | None = None) -> None:
         if config.enable_ask:
@@ -63,6 +64,8 @@ class OptimalPlanner(MTPPlanner):
             self._episode = (search, (0, belief.robot, {}), belief)
         search, (tick, robot, touched), _ = self._episode
         exact, _, _ = search._expand(tick, robot, touched, root=True)
+        if not exact:  # no action fits in what is left of the episode
+            return NOOP
         action = best_action(exact)
         child = search.move(tick, robot, touched, action).children[0]
         node = (tick + self.layout.duration(robot, action), child.robot, child.touched)

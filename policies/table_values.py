@@ -129,6 +129,8 @@ class TableValues:
         if ticks == 1:
             found = self._relaxed[key] = self._last_tick(tb, here, options, wait)
             return found
+        if expired(self.deadline):  # with ASK and arrivals this recursion branches widely
+            raise PlannerTimeout
         best = [-math.inf] * (ticks + 1)
         self._continue(best, self.outcome(tb, Tick.NOOP, 1), here, ticks, options, max(0, wait - 1), 0)
         if here:

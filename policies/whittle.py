@@ -59,6 +59,8 @@ class TableIndex:
     def index(self, obs: tuple[int, ...], sat: tuple[float, ...], trip: tuple[int, float] | None) -> float:
         """The index of a table in ``obs`` with sat distribution ``sat``; ``trip`` is the robot's
         (duration, travel reward) to it, None when it is there."""
+        if trip is not None and trip not in self._trip_index:
+            self._add_trip(trip)
         key = (obs, sat, trip)
         found = self._index.get(key)
         if found is None:
@@ -67,6 +69,13 @@ class TableIndex:
             if len(self._index) > _CACHE_LIMIT:
                 self._index.clear()
         return found
+
+    def _add_trip(self, trip: tuple[int, float]) -> None:
+        """A trip from a cell no table or door is on (a hand-built belief): the chunks are
+        recomputed with it."""
+        self.trips = tuple(sorted(self.trips + (trip,)))
+        self._trip_index = {t: k for k, t in enumerate(self.trips)}
+        self._rows.clear()
 
     def best_local(self, obs: tuple[int, ...], sat: tuple[float, ...], price: float) -> int:
         """The local kind whose Q-value on the belief is best at ``price`` (the grid point at or
@@ -151,7 +160,20 @@ class WhittlePolicy(Policy):
         self.layout = self.indices.layout
 
     def table_indices(self, belief: BeliefState) -> list[float]:
-        """Every table's index at this belief (-inf for an empty table the robot is not at)."""
+        """Every table's index at this belief (-inf for an empty table the robot is not at); the
+        belief is checked as planners check theirs."""
+        return self._indices(self.model.check_belief(belief))
+
+    def _shaped(self, belief) -> bool:
+        """The belief has this config's shape (tables, sat levels): what the lookups need."""
+        n_sat = self.config.sat_max + 1
+        try:
+            return (len(belief.tables) == self.config.n_tables and len(belief.robot) == 2
+                    and all(len(tb.sat) == n_sat and len(tb.obs) == 8 for tb in belief.tables))
+        except (AttributeError, TypeError):
+            return False
+
+    def _indices(self, belief: BeliefState) -> list[float]:
         cells = self.config.table_positions
         out = []
         for i, tb in enumerate(belief.tables):
@@ -160,7 +182,9 @@ class WhittlePolicy(Policy):
         return out
 
     def act_belief(self, belief: BeliefState) -> int:
-        indices = self.table_indices(belief)
+        if not self._shaped(belief):  # a full check costs more than the decision at large N
+            self.model.check_belief(belief)  # raises, naming what is wrong
+        indices = self._indices(belief)
         best = max(range(len(indices)), key=lambda i: (indices[i], -i))
         if not indices[best] > 0.0:
             return NOOP

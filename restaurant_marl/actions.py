@@ -16,7 +16,7 @@ from .validate import is_int
 
 __all__ = [
     "Kind", "NOOP", "IllegalActionError", "encode_action", "decode_action", "action_name",
-    "action_mask", "illegal_reason",
+    "action_mask", "illegal_reason", "as_action",
 ]
 
 NOOP = 0
@@ -68,12 +68,22 @@ def action_mask(config: RestaurantConfig, robot, observations, model: TableModel
     return np.array(row, dtype=np.int8)
 
 
+def as_action(action) -> int | None:
+    """``action`` as an int: Python's, NumPy's, or a 0-d integer array (what ``Discrete.contains``
+    accepts and single-env predictors return); None for anything else."""
+    if is_int(action):
+        return int(action)
+    if isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer):
+        return int(action)
+    return None
+
+
 def illegal_reason(config: RestaurantConfig, robot, observations, action,
                    model: TableModel | None = None) -> str | None:
     """Why ``action`` is illegal here (M5, M15), or ``None`` when it is legal."""
-    if not is_int(action):
-        return f"action {action!r} is not an int"
-    action = int(action)
+    given, action = action, as_action(action)
+    if action is None:
+        return f"action {given!r} is not an int"
     if not 0 <= action < config.n_actions:
         return f"action {action} is out of range 0 .. {config.n_actions - 1}"
     if action == NOOP:

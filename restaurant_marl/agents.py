@@ -8,14 +8,13 @@ import numpy as np
 
 from gymnasium.spaces import Discrete, Space
 
-from .actions import IllegalActionError
+from .actions import IllegalActionError, as_action
 from .codes import Request
 from .config import RestaurantConfig
 from .coordinator import Coordinator, StepResult
 from .spaces import (OBS_MODES, flat_observation_space, flat_table_observation_space, flatten_observation,
                      robot_observation, robot_observation_space, table_observation, table_observation_space)
 from .table import REQUEST
-from .validate import is_int
 
 __all__ = ["ROBOT", "OBS_MODES", "table_agent", "agent_names", "agent_spaces", "agent_observation",
            "table_finished", "robot_info", "check_table_action"]
@@ -73,7 +72,7 @@ def robot_info(coord: Coordinator, result: StepResult | None) -> dict[str, Any]:
 
 def check_table_action(config: RestaurantConfig, agent: str, action) -> bool:
     """Tables cannot choose: 0 is their only action (M15 applies). True when penalized."""
-    if is_int(action) and action == 0:
+    if as_action(action) == 0:
         return False
     if config.illegal_action == "raise":
         raise IllegalActionError(f"illegal action {action!r} for {agent}: a table agent's only action is 0")

@@ -122,6 +122,8 @@ def test_bad_scenarios_exit_2_with_a_clear_message(tmp_path, content, message):
     (["evaluate", "--workers", "0"], "--workers 0 must be >= 1"),
     (["evaluate", "--policies", "mtp", "--horizon", "0"], "policy 'mtp': .*horizon=0 is invalid"),
     (["evaluate", "--policies", "fcfs", "--horizon", "0"], "--horizon 0 must be >= 1"),
+    (["evaluate", "--policies", "fcfs", "--time-budget", "-1"], "--time-budget -1.0 must be a number of seconds > 0"),
+    (["evaluate", "--policies", "whittle", "--time-budget", "nan"], "--time-budget nan must be"),
     (["evaluate", "--tables", "0"], "RestaurantConfig.n_tables=0 is invalid"),
     (["evaluate", "--policies", "fcfs,,fcfs"], "has an empty name"),
     (["evaluate", "--policies", "fcfs,"], "has an empty name"),
@@ -321,7 +323,7 @@ def test_time_budget_reaches_the_planners(tmp_path):
     report = json.loads((tmp_path / "b" / "results.json").read_text())
     assert report["policy_parameters"]["mtp"]["time_budget"] == 0.01 and "time_budget" not in \
         report["policy_parameters"]["fcfs"]
-    _refused(run(*args, "--time-budget", 0, "--out", tmp_path / "c"), r"mtp\.time_budget=0")
+    _refused(run(*args, "--time-budget", 0, "--out", tmp_path / "c"), r"--time-budget 0.0 must be a number of seconds > 0")
 
 
 # -- policy specs: name[:key=value...] ---------------------------------------------------------

@@ -271,6 +271,20 @@ def test_M15_refused_action_changes_nothing_in_aec_parallel_and_gym():
     assert gym.unwrapped.coordinator.tick == 0
 
 
+def test_zero_dimensional_integer_actions_are_actions():
+    """What Discrete.contains accepts (np.array(5)) is an action in every adapter, not an illegal one."""
+    env = gymnasium.make(ENV_ID)
+    env.reset(seed=0)
+    assert env.action_space.contains(np.array(1))
+    _, _, _, _, info = env.step(np.array(1))  # GOTO(0)
+    assert not info["illegal"] and info["ticks"] > 0
+    par = restaurant_marl.parallel_env(illegal_action="raise")
+    par.reset(seed=0)
+    par.step({"robot": np.array(1), "table_0": np.array(0)})
+    with pytest.raises(IllegalActionError, match="not an int"):
+        gymnasium.make(ENV_ID, illegal_action="raise").unwrapped.step(np.array([1]))
+
+
 def test_M15_penalize_in_the_gym_env():
     env = gymnasium.make(ENV_ID)  # the default
     env.reset(seed=0)

@@ -3,14 +3,14 @@
 import pytest
 
 import policies
-from restaurant_marl import BeliefModel, RestaurantConfig
+from restaurant_marl import BeliefModel, Coordinator, RestaurantConfig
 from restaurant_marl.gym_env import RobotEnv
 
 from test_planners import mid_episode_beliefs
 
 
 @pytest.mark.parametrize("fields,field", [({"enable_ask": True}, "enable_ask"), ({"arrival_prob": 0.1}, "arrival_prob"),
-                                          ({"max_ticks": 401}, "max_ticks")])
+                                          ({"max_ticks": 101}, "max_ticks")])
 def test_optimal_refuses_what_it_cannot_solve_with_the_reason(fields, field):
     with pytest.raises(ValueError, match=rf"optimal\.config\.{field}=.*allowed"):
         policies.make("optimal", RestaurantConfig(**fields))
@@ -18,7 +18,7 @@ def test_optimal_refuses_what_it_cannot_solve_with_the_reason(fields, field):
 
 @pytest.mark.parametrize("n", [1, 2, 3])
 def test_optimal_equals_the_exhaustive_optimum(n):
-    cfg = RestaurantConfig(n_tables=n)
+    cfg = RestaurantConfig(n_tables=n, max_ticks=60)
     for belief in mid_episode_beliefs(cfg, 3, seed=21):
         for h in (2, 4, 5):
             ex = policies.make("exhaustive", cfg, horizon=h).plan(belief)
@@ -48,3 +48,12 @@ def test_optimal_plays_the_whole_episode_optimally():
         if terminated or truncated:
             break
     assert decisions >= 3
+
+
+def test_optimal_after_the_episode_end_waits():
+    """Past the ticks its search covers no action fits: NOOP, as mtp answers, not an error."""
+    cfg = RestaurantConfig(n_tables=1, max_ticks=6)
+    c, opt = Coordinator(cfg, seed=0), policies.make("optimal", cfg)
+    while not c.step(opt.act_belief(c.belief_state())).truncated:
+        pass
+    assert opt.act_belief(c.belief_state()) == 0

@@ -156,7 +156,7 @@ def test_adaptive_takes_long_targets_but_searches_only_its_base_horizon(belief):
     assert math.isfinite(result.lower) and math.isfinite(result.upper) and result.lower <= result.upper
     with pytest.raises(ValueError, match=r"mtp-adaptive\.horizon=2000000 "):
         policies.make("mtp-adaptive", RestaurantConfig(), horizon=2 * 10**6)
-    with pytest.raises(ValueError, match=r"mtp\.horizon=30 .*without a time_budget"):
+    with pytest.raises(ValueError, match=r"mtp-adaptive\.base_horizon=30 .*allowed None or an int in \[1, 16\]"):
         policies.make("mtp-adaptive", RestaurantConfig(), base_horizon=30)
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import policies
-from restaurant_marl import BeliefModel, Coordinator, RestaurantConfig, decode_action
+from restaurant_marl import BeliefModel, BeliefState, Coordinator, RestaurantConfig, decode_action
 from restaurant_marl.table import NEW_PARTY
 from policies.layout import Layout
 from policies.single_table import HERE, TableMDP, TableStates
@@ -104,3 +104,15 @@ def test_whittle_scales_to_many_tables():
 def test_whittle_arguments_are_validated(cfg, kwargs, field):
     with pytest.raises(ValueError, match=rf"whittle\.{field}=.*allowed"):
         policies.make("whittle", cfg, **kwargs)
+
+
+def test_whittle_plans_from_a_hand_built_belief_anywhere_on_the_grid(cfg):
+    """A robot on a cell no table or door is on: its trips join the index (chunks recomputed)."""
+    p = policies.make("whittle", cfg)
+    first = BeliefModel(cfg).initial_belief()
+    p.act_belief(first)
+    moved = BeliefState((5, 5), first.tables)
+    action = p.act_belief(moved)
+    assert BeliefModel(cfg).action_mask(moved)[action]
+    with pytest.raises(ValueError, match="belief"):
+        p.act_belief(BeliefState(first.robot, first.tables[:2]))

@@ -20,6 +20,7 @@ folder, and an evaluation's folder holds only that run's files (:mod:`policies.l
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -130,6 +131,8 @@ def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
     _at_least("--workers", args.workers, 1)
     if not 0 < args.discount <= 1:
         raise UsageError(f"--discount {args.discount} must be in (0, 1]")
+    if args.time_budget is not None and not 0 < args.time_budget < math.inf:
+        raise UsageError(f"--time-budget {args.time_budget} must be a number of seconds > 0")
     config = _config(args)
     defaults = {"discount": args.discount, "horizon": args.horizon, "time_budget": args.time_budget}
     specs = _specs(parse_specs, args.policies)
