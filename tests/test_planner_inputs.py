@@ -212,3 +212,14 @@ def test_adaptive_answers_whenever_its_budget_runs_out(budget):
         assert planner.model.action_mask(belief)[result.action]
         assert not math.isnan(result.value) and result.value == result.lower <= result.upper
         assert math.isfinite(result.value) or budget < 0.1
+
+
+def test_adaptive_follows_its_base_when_only_the_values_time_out():
+    """A target too long to value in the budget (huge counters): the base MTP still decided, so
+    mtp-adaptive plays its action (value -inf, unknown), not NOOP."""
+    cfg = RestaurantConfig(time_max=100_000)
+    belief = BeliefModel(cfg).initial_belief()
+    planner = policies.make("mtp-adaptive", cfg, time_budget=0.2)
+    result = planner.plan(belief)
+    assert result.timed_out and result.action == planner.base_plan(belief)[0] != NOOP
+    assert not math.isnan(result.value) and result.lower <= result.upper
