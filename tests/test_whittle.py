@@ -27,7 +27,11 @@ def test_first_move_values_agree_with_the_induction(cfg):
     best = np.maximum(q.stay, q.local.max(axis=0))
     assert np.allclose(best, v[:, HERE], rtol=1e-12, atol=1e-12)
     assert np.all(q.go[0][:, ~states.seated] == -np.inf)  # M5: no GOTO to an empty table
-    assert np.all(q.wait[0] >= q.go[0] - 1e-12) or np.any(q.go[0] > q.wait[0])  # both are real options
+    # never acting is one continuation of staying and of waiting, so neither is worth less
+    assert np.all(q.stay >= q.alone - 1e-9) and np.all(q.wait[0] >= q.alone - 1e-9)
+    # a higher price on the robot's time never makes its trip worth more
+    seated = q.go[0][:, states.seated]
+    assert np.all(np.diff(seated, axis=0) <= 1e-9) and np.any(np.diff(seated, axis=0) < -1e-6)
 
 
 def test_a_depth_limited_chunk_is_exact_within_its_reach(cfg):
