@@ -13,12 +13,10 @@ may not finish: docs/planners.md reports for which N and ticks it does. docs/pla
 
 from __future__ import annotations
 
-import time
-
 from restaurant_marl import NOOP, BeliefState
 from restaurant_marl.validate import check_int, fail
 
-from .base import MAX_HORIZON, PlanResult, best_action
+from .base import MAX_HORIZON, best_action
 from .mtp import GainSearch, MTPPlanner
 
 __all__ = ["OptimalPlanner"]
@@ -27,7 +25,8 @@ Node = tuple[int, tuple[int, int], dict]
 
 
 class OptimalPlanner(MTPPlanner):
-    """The optimal policy of M7 over the rest of the episode (module docstring); no time budget."""
+    """The optimal policy of M7 over the rest of the episode (module docstring); no time budget.
+    ``plan(belief, horizon)`` is MTP's exact plan over ``horizon`` ticks (up to ``max_target``)."""
 
     name = "optimal"
     max_target = MAX_HORIZON  # ticks: the search recurses a few frames per decision, like every exact search
@@ -72,12 +71,3 @@ class OptimalPlanner(MTPPlanner):
         tables = tuple(search.bounds.belief(i, node[0], child.touched) for i in range(self.config.n_tables))
         self._episode = (search, node, BeliefState(child.robot, tables))
         return action
-
-    def _plan(self, belief: BeliefState, horizon: int, start: float) -> PlanResult:
-        search = GainSearch(self, belief, target=horizon, depth=horizon, tables=self.tables)
-        base = search.leave_alone()
-        q = {a: base + g for a, g in search.root_q().items()}
-        action = best_action(q)
-        lower, upper = self._bracket(q[action], q[action], self.tables.magnitude(belief, horizon))
-        return PlanResult(action, q[action], q, search.nodes, time.perf_counter() - start,
-                          lower=lower, upper=upper, depth=horizon)

@@ -69,8 +69,8 @@ from .agents import (ROBOT, agent_names, agent_observation, agent_spaces, check_
 from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import OBS_MODES, check_flat_exact, robot_observation, table_observation
-from .validate import check_choice, check_flag
+from .spaces import check_obs_mode, flatten_observation, robot_observation
+from .validate import check_flag
 
 __all__ = ["env", "raw_env"]
 
@@ -90,9 +90,7 @@ class raw_env(RenderMixin, AECEnv):
         self.config = env_config(config, **config_fields)
         self.render_mode = check_render_mode(render_mode, self.config)
         self.include_belief = check_flag("raw_env", "include_belief", include_belief)
-        self.obs_mode = check_choice("raw_env", "obs_mode", obs_mode, OBS_MODES)
-        if obs_mode == "flat":
-            check_flat_exact(self.config)
+        self.obs_mode = check_obs_mode("raw_env", obs_mode, self.config)
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
         self._index = {a: i - 1 for i, a in enumerate(self.possible_agents)}
@@ -112,7 +110,7 @@ class raw_env(RenderMixin, AECEnv):
         self.terminations = dict.fromkeys(self.agents, False)
         self.truncations = dict.fromkeys(self.agents, False)
         self.infos = {a: {} for a in self.agents}
-        self.infos[ROBOT] = self._robot_info(None)
+        self.infos[ROBOT] = robot_info(self.coordinator, None, with_mask=self.obs_mode == "flat")
         self.agent_selection = ROBOT
         self._rewards_dirty = False
         self._robot_obs = None
@@ -120,13 +118,13 @@ class raw_env(RenderMixin, AECEnv):
             self.render()
 
     def observe(self, agent: str) -> dict[str, np.ndarray] | np.ndarray:
+        if agent != ROBOT:
+            return agent_observation(self.coordinator, agent, self.include_belief, self.obs_mode)
+        if self._robot_obs is None:  # one per decision, however often it is observed
+            self._robot_obs = robot_observation(self.coordinator, self.include_belief)
         if self.obs_mode == "flat":
-            return agent_observation(self.coordinator, agent, self.include_belief, "flat")
-        if agent == ROBOT:
-            if self._robot_obs is None:
-                self._robot_obs = robot_observation(self.coordinator, self.include_belief)
-            return {k: v.copy() for k, v in self._robot_obs.items()}
-        return table_observation(self.coordinator, self._index[agent])
+            return flatten_observation(self._robot_obs)
+        return {k: v.copy() for k, v in self._robot_obs.items()}
 
     def step(self, action) -> None:
         agent = self.agent_selection
@@ -165,7 +163,7 @@ class raw_env(RenderMixin, AECEnv):
             agent = table_agent(i)
             if agent in self.rewards:
                 self.rewards[agent] = float(r)
-        self.infos[ROBOT] = self._robot_info(result)
+        self.infos[ROBOT] = robot_info(self.coordinator, result, with_mask=self.obs_mode == "flat")
         for agent in self.agents:
             if agent != ROBOT and table_finished(self.coordinator, self._index[agent]):
                 self.terminations[agent] = True
@@ -175,12 +173,6 @@ class raw_env(RenderMixin, AECEnv):
             self.truncations = dict.fromkeys(self.agents, True)
         if self.render_mode == "human":
             self.render()
-
-    def _robot_info(self, result: StepResult | None) -> dict[str, Any]:
-        info = robot_info(self.coordinator, result)
-        if self.obs_mode == "flat":  # the flat observation has no room for the mask
-            info["action_mask"] = self.coordinator.action_mask()
-        return info
 
     def _next_live(self, agent: str) -> str:
         order = self.agents

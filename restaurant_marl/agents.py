@@ -12,11 +12,11 @@ from .actions import IllegalActionError, as_action
 from .codes import Request
 from .config import RestaurantConfig
 from .coordinator import Coordinator, StepResult
-from .spaces import (OBS_MODES, flat_observation_space, flat_table_observation_space, flatten_observation,
+from .spaces import (flat_observation_space, flat_table_observation_space, flatten_observation,
                      robot_observation, robot_observation_space, table_observation, table_observation_space)
 from .table import REQUEST
 
-__all__ = ["ROBOT", "OBS_MODES", "table_agent", "agent_names", "agent_spaces", "agent_observation",
+__all__ = ["ROBOT", "table_agent", "agent_names", "agent_spaces", "agent_observation",
            "table_finished", "robot_info", "check_table_action"]
 
 ROBOT = "robot"
@@ -62,12 +62,17 @@ def table_finished(coord: Coordinator, i: int) -> bool:
     return coord.config.arrival_prob == 0.0 and coord.observations()[i][REQUEST] == Request.EMPTY
 
 
-def robot_info(coord: Coordinator, result: StepResult | None) -> dict[str, Any]:
-    """The robot's info: the last decision's ticks, tick rewards, reading; the elapsed ticks."""
+def robot_info(coord: Coordinator, result: StepResult | None, with_mask: bool = False) -> dict[str, Any]:
+    """The robot's info: the last decision's ticks, tick rewards, reading; the elapsed ticks; with
+    ``with_mask`` its ``action_mask`` too (a flat observation has no room for it)."""
     if result is None:
-        return {"ticks": 0, "tick": coord.tick, "tick_rewards": (), "reading": -1, "illegal": False}
-    return {"ticks": result.ticks, "tick": coord.tick, "tick_rewards": result.tick_rewards,
-            "reading": result.reading, "illegal": result.illegal}
+        info = {"ticks": 0, "tick": coord.tick, "tick_rewards": (), "reading": -1, "illegal": False}
+    else:
+        info = {"ticks": result.ticks, "tick": coord.tick, "tick_rewards": result.tick_rewards,
+                "reading": result.reading, "illegal": result.illegal}
+    if with_mask:
+        info["action_mask"] = coord.action_mask()
+    return info
 
 
 def check_table_action(config: RestaurantConfig, agent: str, action) -> bool:

@@ -42,9 +42,9 @@ from .agents import robot_info
 from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator, StepResult
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import (OBS_MODES, check_flat_exact, flat_observation_space, flatten_observation, robot_observation,
+from .spaces import (OBS_MODES, check_obs_mode, flat_observation_space, flatten_observation, robot_observation,
                      robot_observation_space)
-from .validate import check_choice, check_flag
+from .validate import check_flag
 
 __all__ = ["RobotEnv", "OBS_MODES"]
 
@@ -56,10 +56,8 @@ class RobotEnv(RenderMixin, gymnasium.Env):
                  config: RestaurantConfig | None = None, **config_fields: Any) -> None:
         self.config = env_config(config, **config_fields)
         check_render_mode(render_mode, self.config)
-        check_choice("RobotEnv", "obs_mode", obs_mode, OBS_MODES)
         include_belief = check_flag("RobotEnv", "include_belief", include_belief)
-        if obs_mode == "flat":
-            check_flat_exact(self.config)
+        check_obs_mode("RobotEnv", obs_mode, self.config)
         self.render_mode, self.include_belief, self.obs_mode = render_mode, include_belief, obs_mode
         self.coordinator = Coordinator(self.config)
         self.action_space = Discrete(self.config.n_actions)

@@ -17,8 +17,8 @@ from .agents import ROBOT, agent_names, agent_observation, agent_spaces, check_t
 from .config import RestaurantConfig, env_config
 from .coordinator import Coordinator
 from .render import RENDER_MODES, RenderMixin, check_render_mode
-from .spaces import OBS_MODES, check_flat_exact
-from .validate import check_choice, check_flag
+from .spaces import check_obs_mode
+from .validate import check_flag
 
 __all__ = ["parallel_env"]
 
@@ -31,9 +31,7 @@ class parallel_env(RenderMixin, ParallelEnv):
         self.config = env_config(config, **config_fields)
         self.render_mode = check_render_mode(render_mode, self.config)
         self.include_belief = check_flag("parallel_env", "include_belief", include_belief)
-        self.obs_mode = check_choice("parallel_env", "obs_mode", obs_mode, OBS_MODES)
-        if obs_mode == "flat":
-            check_flat_exact(self.config)
+        self.obs_mode = check_obs_mode("parallel_env", obs_mode, self.config)
         self.coordinator = Coordinator(self.config)
         self.possible_agents = agent_names(self.config)
         self.agents = self.possible_agents[:]
@@ -49,17 +47,11 @@ class parallel_env(RenderMixin, ParallelEnv):
     def _observe(self, agent: str) -> dict[str, np.ndarray] | np.ndarray:
         return agent_observation(self.coordinator, agent, self.include_belief, self.obs_mode)
 
-    def _robot_info(self, result) -> dict[str, Any]:
-        info = robot_info(self.coordinator, result)
-        if self.obs_mode == "flat":  # the flat observation has no room for the mask
-            info["action_mask"] = self.coordinator.action_mask()
-        return info
-
     def reset(self, seed: int | None = None, options: dict | None = None):
         self.coordinator.reset(seed)
         self.agents = self.possible_agents[:]
         infos = {a: {} for a in self.agents}
-        infos[ROBOT] = self._robot_info(None)
+        infos[ROBOT] = robot_info(self.coordinator, None, with_mask=self.obs_mode == "flat")
         if self.render_mode == "human":
             self.render()
         return {a: self._observe(a) for a in self.agents}, infos
@@ -86,7 +78,7 @@ class parallel_env(RenderMixin, ParallelEnv):
             truncations[agent] = result.truncated
         observations = {a: self._observe(a) for a in self.agents}
         infos = {a: {} for a in self.agents}
-        infos[ROBOT] = self._robot_info(result)
+        infos[ROBOT] = robot_info(self.coordinator, result, with_mask=self.obs_mode == "flat")
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
         if self.render_mode == "human":
             self.render()

@@ -15,10 +15,11 @@ from gymnasium import spaces
 from .config import RestaurantConfig
 from .coordinator import Coordinator
 from .observation import robot_obs_bounds, robot_observation_vector, table_obs_bounds, table_observation_vector
+from .validate import check_choice
 
 __all__ = ["robot_observation_space", "table_observation_space", "robot_observation",
-           "table_observation", "flat_observation_space", "flatten_observation", "check_flat_exact",
-           "FLOAT32_EXACT"]
+           "table_observation", "flat_observation_space", "flat_table_observation_space", "flatten_observation",
+           "check_obs_mode", "check_flat_exact", "OBS_MODES", "FLOAT32_EXACT"]
 
 OBS_MODES = ("dict", "flat")  # the adapters' observation forms: a Dict, or one float32 vector
 FLOAT32_EXACT = 2**24  # the largest integer below which every integer is a float32
@@ -72,6 +73,14 @@ def flat_table_observation_space(config: RestaurantConfig) -> spaces.Box:
     """A table's observation as one ``float32`` vector (its 9 variables; its only action is 0)."""
     low, high = table_obs_bounds(config)
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+
+def check_obs_mode(owner: str, obs_mode: str, config: RestaurantConfig) -> str:
+    """An adapter's ``obs_mode``: one of ``OBS_MODES``, and "flat" only where float32 is exact."""
+    check_choice(owner, "obs_mode", obs_mode, OBS_MODES)
+    if obs_mode == "flat":
+        check_flat_exact(config)
+    return obs_mode
 
 
 def check_flat_exact(config: RestaurantConfig) -> None:

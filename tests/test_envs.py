@@ -271,7 +271,7 @@ def test_M15_refused_action_changes_nothing_in_aec_parallel_and_gym():
     assert gym.unwrapped.coordinator.tick == 0
 
 
-def test_zero_dimensional_integer_actions_are_actions():
+def test_M15_zero_dimensional_integer_actions_are_actions():
     """What Discrete.contains accepts (np.array(5)) is an action in every adapter, not an illegal one."""
     env = gymnasium.make(ENV_ID)
     env.reset(seed=0)

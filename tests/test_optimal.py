@@ -27,7 +27,7 @@ def test_optimal_equals_the_exhaustive_optimum(n):
             assert opt.action == ex.action
 
 
-def test_optimal_plays_the_whole_episode_optimally():
+def test_B3_optimal_plays_the_whole_episode_optimally():
     """A short episode: the first plan's value is the exhaustive optimum of all max_ticks, and in
     the env every decision is the optimal plan of the ticks left."""
     cfg = RestaurantConfig(n_tables=2, max_ticks=8)

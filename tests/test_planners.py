@@ -206,7 +206,7 @@ def test_adaptive_is_never_worse_than_its_base_policy(cfg):
         assert result.value >= base - 1e-9 * max(1.0, abs(base))
 
 
-def test_adaptive_counts_to_the_episode_end_in_an_episode():
+def test_M7_adaptive_counts_to_the_episode_end_in_an_episode():
     """horizon=None counts the ticks left: max_ticks less the ticks its actions took (tracker)."""
     cfg = RestaurantConfig(n_tables=2, max_ticks=30)
     env = RobotEnv(config=cfg)

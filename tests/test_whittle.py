@@ -18,7 +18,7 @@ def cfg():
     return RestaurantConfig(n_tables=3)
 
 
-def test_first_move_values_agree_with_the_induction(cfg):
+def test_M5_M11_first_move_values_agree_with_the_induction(cfg):
     """Here: the best first move is the value of values() (same induction, one step by hand)."""
     states = TableStates(cfg)
     mdp = TableMDP(states, Layout(cfg).cheapest_trips(), 0.95)
