@@ -24,10 +24,11 @@ from .pomcp import PomcpPlanner  # imports pomdp_py only when one is built (pip 
 from .value_bounds import Bounds, value_bounds
 from .whittle import WhittlePolicy
 from .optimal import OptimalPlanner
+from .learned import SB3Policy  # imports torch and sb3-contrib only when the agent acts (pip install ".[rl]")
 
 __all__ = ["make", "available", "register", "value_bounds", "Bounds", "Policy", "Planner", "PlanResult",
            "RandomPolicy", "FCFSPolicy", "GreedyPolicy", "ExhaustivePlanner", "MTPPlanner", "AdaptiveMTPPlanner",
-           "PomcpPlanner", "WhittlePolicy", "OptimalPlanner", "REGISTRY"]
+           "PomcpPlanner", "WhittlePolicy", "OptimalPlanner", "SB3Policy", "REGISTRY"]
 
 REGISTRY: dict[str, type[Policy]] = {
     "random": RandomPolicy,
@@ -39,6 +40,7 @@ REGISTRY: dict[str, type[Policy]] = {
     "mtp-adaptive": AdaptiveMTPPlanner,
     "optimal": OptimalPlanner,
     "pomcp": PomcpPlanner,
+    "sb3": SB3Policy,
 }
 
 NAME_SEPARATORS = ",:="  # the command line's policy specs split on these (name:key=value,...)

@@ -10,7 +10,8 @@ def register_envs() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="restaurant_marl.gym_env:RobotEnv")
+        gymnasium.register(id=ENV_ID, entry_point="restaurant_marl.gym_env:RobotEnv",
+                           vector_entry_point="restaurant_marl.vector:WaitingTablesVectorEnv")
     try:
         import pettingzoo
         from pettingzoo import aec_registry, parallel_registry

@@ -21,7 +21,7 @@ from .config import RestaurantConfig, check_config
 from .rewards import LIFT_BONUS, serve_reward, waiting_penalty
 
 __all__ = [
-    "Transition", "TickReward", "TableModel", "EMPTY", "NEW_PARTY", "OBS_FIELDS", "STATE_FIELDS",
+    "Transition", "TickReward", "TableModel", "InverseCDF", "EMPTY", "NEW_PARTY", "OBS_FIELDS", "STATE_FIELDS",
     "is_busy", "is_waiting", "can_serve", "obs_highs",
 ]
 
@@ -97,6 +97,32 @@ class Transition(NamedTuple):
     keeps_sat: bool  # no M8 and no M10 drop: the sat distribution is unchanged
 
 
+class InverseCDF(NamedTuple):
+    """Sampling one value from one uniform draw ``u``: the first ``values[k]`` with ``u < cum[k]``
+    (``cum`` summed left to right), else ``fallback``. The scalar and the batched simulators both
+    sample by these tables, so they turn the same draw into the same value."""
+
+    cum: tuple[float, ...]
+    values: tuple[int, ...]
+    fallback: int
+
+    def value(self, u: float) -> int:
+        for c, v in zip(self.cum, self.values):
+            if u < c:
+                return v
+        return self.fallback
+
+
+def _inverse_cdf(probabilities, values=None) -> InverseCDF:
+    """The table of a distribution; the fallback (float round-off) is the last value of positive mass."""
+    values = tuple(range(len(probabilities))) if values is None else tuple(values)
+    cum, acc = [], 0.0
+    for p in probabilities:
+        acc += p
+        cum.append(acc)
+    return InverseCDF(tuple(cum), values, max(v for v, p in zip(values, probabilities) if p > 0.0))
+
+
 class TableModel:
     """The rules of one table under a config; caches transitions per (obs, tick).
 
@@ -117,6 +143,8 @@ class TableModel:
         self._legal_cache: dict[tuple[Obs, bool], tuple[bool, ...]] = {}
         self._reward_cache: dict[tuple, TickReward] = {}
         self._readings = self._reading_table()
+        self.initial_cdf = _inverse_cdf(config.initial_sat_distribution)
+        self.reading_cdfs = tuple(_inverse_cdf([p for _, p in row], [z for z, _ in row]) for row in self._readings)
 
     # -- M9 + M10: the observed part -------------------------------------------------
     def _observed_tick(self, obs: Obs, tick: Tick) -> tuple[Obs, bool, int]:
@@ -233,15 +261,14 @@ class TableModel:
             sat = sat + 1 if rng.random() < self._p_up[sat] else sat
         return max(0, sat - tr.drop)
 
+    @property
+    def p_up(self) -> tuple[float, ...]:
+        """M8's chance that a raising tick lifts sat, per pre-tick sat."""
+        return self._p_up
+
     def sample_initial_sat(self, rng: np.random.Generator) -> int:
-        """A new party's sat drawn from ``initial_satisfaction`` (M3)."""
-        dist = self.config.initial_sat_distribution
-        u, acc = rng.random(), 0.0
-        for s, p in enumerate(dist):
-            acc += p
-            if u < acc:
-                return s
-        return max(s for s, p in enumerate(dist) if p > 0.0)
+        """A new party's sat drawn from ``initial_satisfaction`` (M3), by ``initial_cdf``."""
+        return self.initial_cdf.value(rng.random())
 
     def tick_distribution(self, state: tuple[int, ...], tick: Tick | int) -> list[tuple[float, tuple[int, ...], float]]:
         """Exact outcomes ``(probability, next state, reward)`` of one tick of one table, M14 included."""
@@ -293,13 +320,8 @@ class TableModel:
         return next((p for r, p in self._readings[sat] if r == z), 0.0)
 
     def sample_reading(self, sat: int, rng: np.random.Generator) -> int:
-        """An ASK reading of a true ``sat`` (M13)."""
-        u, acc = rng.random(), 0.0
-        for z, p in self._readings[sat]:
-            acc += p
-            if u < acc:
-                return z
-        return self._readings[sat][-1][0]
+        """An ASK reading of a true ``sat`` (M13), by ``reading_cdfs[sat]``."""
+        return self.reading_cdfs[sat].value(rng.random())
 
     # -- M5 ----------------------------------------------------------------------------
     def legal_kinds(self, obs: Obs, robot_here: bool) -> tuple[bool, ...]:

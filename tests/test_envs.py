@@ -79,6 +79,7 @@ def test_pettingzoo_checkers_with_flat_observations(kw):
         restaurant_marl.env(obs_mode="pixels")
 
 
+@pytest.mark.rl
 @pytest.mark.parametrize("obs", [{}, {"obs_mode": "flat"}])
 def test_stable_baselines3_check_env_on_default_arguments(obs):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")

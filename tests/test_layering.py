@@ -10,8 +10,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ("codes", "validate", "rewards", "config", "table", "actions", "robot", "belief", "tracker",
-         "coordinator", "observation", "files")
-ADAPTERS = ("spaces", "agents", "aec_env", "parallel_env", "gym_env", "render", "registration")
+         "coordinator", "observation", "files", "batch_tables", "batch")
+ADAPTERS = ("spaces", "agents", "aec_env", "parallel_env", "gym_env", "render", "registration", "vector")
 OPTIONAL = ("matplotlib", "PIL", "pygame", "tqdm", "torch", "ray", "pomdp_py", "sb3_contrib", "stable_baselines3")
 
 

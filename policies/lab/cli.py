@@ -1,10 +1,12 @@
-"""The ``restaurant-marl`` command: ``evaluate``, ``render``, ``policies``.
+"""The ``restaurant-marl`` command: ``evaluate``, ``render``, ``train``, ``policies``.
 
     restaurant-marl evaluate [--tables N] [--config scenario.toml] [--policies SPEC,SPEC,...] [--episodes E]
                              [--seed S] [--horizon H] [--time-budget SECONDS] [--discount G] [--workers W]
                              [--out DIR] [--trace] [--quiet]
     restaurant-marl render --policy SPEC [--seed S] [--tables N] [--config scenario.toml] [--horizon H]
                            [--time-budget SECONDS] [--fps F] [--max-frames M] --out episode.gif
+    restaurant-marl train [--tables N] [--config scenario.toml] [--steps S] [--seed S] [--episodes E]
+                          [--evaluations K] [--discount G] [--workers W] [--out DIR] [--quiet]
     restaurant-marl policies [--tables N] [--config scenario.toml]
 
 A policy is a spec, ``name[:key=value[:key=value...]]`` (:mod:`policies.lab.specs`): ``--policies
@@ -111,6 +113,20 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--max-frames", type=int, default=1000,
                    help="draw at most this many frames (default 1000, about 0.3 MB each while the GIF is written)")
     r.add_argument("--out", required=True, help="the GIF to write, e.g. episode.gif")
+    t = sub.add_parser("train", help="train MaskablePPO on the batched env (needs the [rl] extra); write "
+                                      "model.zip, learning_curve.png, train.json, results.json")
+    t.set_defaults(command_parser=t)
+    _config_args(t)
+    t.add_argument("--steps", type=int, default=150_000, help="environment steps (decisions) to train (150000)")
+    t.add_argument("--seed", type=int, default=0, help="the training seed (default 0); training episodes never use "
+                                                       "the held-out seeds")
+    t.add_argument("--episodes", type=int, default=100,
+                   help="held-out seeds 0 .. E-1 of the final table against fcfs and mtp (default 100)")
+    t.add_argument("--evaluations", type=int, default=10, help="points of the learning curve (default 10)")
+    t.add_argument("--discount", type=float, default=0.95, help="per-tick discount of returns and training (0.95)")
+    t.add_argument("--workers", type=int, default=None, help="processes for the fcfs and mtp episodes (default: cores)")
+    t.add_argument("--out", default="train", help="output folder (default ./train)")
+    t.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     p = sub.add_parser("policies", help="list the policies and their parameters (defaults for the given config)")
     p.set_defaults(command_parser=p)
     _config_args(p)
@@ -140,6 +156,24 @@ def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
     _horizon(args.horizon)
     return EvaluateRun(config, list(params), params, args.episodes, args.seed, args.discount, _capped(args.workers),
                        Path(args.out), args.trace, args.quiet)
+
+
+def _validated_train(args: argparse.Namespace):
+    for flag, value, minimum in (("--steps", args.steps, 1), ("--seed", args.seed, 0), ("--episodes", args.episodes, 2),
+                                 ("--evaluations", args.evaluations, 1)):
+        _at_least(flag, value, minimum)
+    if args.workers is None:
+        args.workers = _usable_cores()
+    _at_least("--workers", args.workers, 1)
+    if not 0 < args.discount <= 1:
+        raise UsageError(f"--discount {args.discount} must be in (0, 1]")
+    config = _config(args)
+    try:
+        from . import train
+    except ImportError as err:
+        raise ImportError(f"train needs the [rl] extra (sb3-contrib and torch): pip install \".[rl]\" ({err})") from None
+    return train, train.TrainRun(config, args.steps, args.seed, Path(args.out), args.discount, args.evaluations,
+                                 episodes=args.episodes, workers=_capped(args.workers), quiet=args.quiet)
 
 
 def _validated_render(args: argparse.Namespace) -> RenderRun:
@@ -260,6 +294,25 @@ def _writers(content: dict[str, Any], results: list[ev.EpisodeResult],
     return writers
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    train, run = _validated_train(args)
+    folder = prepare_output_dir(run.out, train.TRAIN_OUTPUTS)
+    with OutputLock(folder):
+        try:
+            outcome = train.train(run)
+        except KeyboardInterrupt:
+            kept = folder / "checkpoint.zip"
+            print(f"interrupted; the last checkpoint is {kept}" if kept.exists() else "interrupted", file=sys.stderr)
+            raise
+    if not run.quiet:
+        final = outcome["report"]
+        seconds = outcome["train"]["training_seconds"]
+        print(f"trained {run.steps} steps in {seconds:.0f} s; held-out seeds 0..{run.episodes - 1}:")
+        print(report.format_table(final["policies"], final["paired_differences"], run.discount))
+        print(f"wrote {', '.join(str(folder / name) for name in train.TRAIN_OUTPUTS)}")
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     import gymnasium
 
@@ -303,7 +356,7 @@ def cmd_policies(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    commands = {"evaluate": cmd_evaluate, "render": cmd_render, "policies": cmd_policies}
+    commands = {"evaluate": cmd_evaluate, "render": cmd_render, "train": cmd_train, "policies": cmd_policies}
     try:
         return commands[args.command](args)
     except (UsageError, OutputError) as err:  # OutputError: --out unusable or in use, found before the work

@@ -1,0 +1,105 @@
+"""A learned policy in the same table as the planners: ``policies.make("sb3", config, path="model.zip")``.
+
+It plays a MaskablePPO agent (sb3-contrib) saved by ``restaurant-marl train``. The sidecar
+``model.json`` beside ``model.zip`` says which observation the agent was trained on and holds
+the observation normalization; the agent acts through ``Policy.act`` like every other policy,
+its exact belief kept by the tracker (so the flat observation's belief part is the env's).
+torch and sb3-contrib are imported when the agent first acts, never by ``import policies``:
+install them with ``pip install ".[rl]"``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from restaurant_marl import BeliefState, RestaurantConfig, action_mask
+from restaurant_marl.config import check_config
+from restaurant_marl.observation import robot_obs_length
+from restaurant_marl.validate import check_flag, fail
+
+from .base import Policy
+
+__all__ = ["SB3Policy", "sidecar_path", "SIDECAR_VERSION"]
+
+SIDECAR_VERSION = 1
+
+
+def sidecar_path(model: Path) -> Path:
+    """``DIR/model.zip`` -> ``DIR/model.json``."""
+    return model.with_suffix(".json")
+
+
+class SB3Policy(Policy):
+    """A MaskablePPO agent trained by restaurant-marl train (path= its model.zip; needs the [rl] extra)."""
+
+    name = "sb3"
+
+    def __init__(self, config: RestaurantConfig, path: str = "", deterministic: bool = True,
+                 seed: int | None = None) -> None:
+        check_config(self.name, config)
+        self.path = Path(path) if isinstance(path, (str, Path)) and str(path) else None
+        if self.path is None or not self.path.is_file():
+            fail(self.name, "path", path, "the model.zip a `restaurant-marl train` run wrote (a file that exists)")
+        self.deterministic = check_flag(self.name, "deterministic", deterministic)
+        self.meta = self._sidecar(config)
+        self._model = None
+        super().__init__(config, seed)
+
+    def _sidecar(self, config: RestaurantConfig) -> dict[str, Any]:
+        """The sidecar's observation settings, checked against ``config``."""
+        side = sidecar_path(self.path)
+        try:
+            meta = json.loads(side.read_text(encoding="utf-8"))
+            mean, var = np.asarray(meta["obs_mean"], dtype=np.float64), np.asarray(meta["obs_var"], dtype=np.float64)
+            float(meta["clip_obs"]), float(meta["epsilon"]), bool(meta["include_belief"])
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ValueError(f"{self.name}: {side} is missing or unreadable ({err}); a model saved by "
+                             "`restaurant-marl train` has it beside model.zip") from None
+        size = robot_obs_length(config) + (config.n_tables * (config.sat_max + 1) if meta["include_belief"] else 0)
+        if mean.shape != (size,) or var.shape != (size,):
+            raise ValueError(f"{self.name}: {self.path} was trained on observations of {mean.shape[0]} entries, "
+                             f"this config's have {size} (n_tables={config.n_tables}); build it with the config "
+                             f"it was trained on ({side} has it)")
+        meta["obs_mean"], meta["obs_var"] = mean, var
+        return meta
+
+    def _load(self):
+        if self._model is None:
+            try:
+                from sb3_contrib import MaskablePPO
+            except ImportError as err:
+                raise ImportError(f"policy 'sb3' needs sb3-contrib and torch: pip install \".[rl]\" ({err})") from None
+            self._model = MaskablePPO.load(str(self.path), device="cpu")
+        return self._model
+
+    def observation(self, belief: BeliefState, readings: np.ndarray | None = None) -> np.ndarray:
+        """The normalized flat observation the agent was trained on, built from a belief."""
+        cfg, meta = self.config, self.meta
+        parts = [np.asarray(belief.robot, dtype=np.float64)]
+        parts += [np.asarray(tb.obs, dtype=np.float64) for tb in belief.tables]
+        if cfg.enable_ask:
+            parts.append(np.full(cfg.n_tables, -1.0) if readings is None else np.asarray(readings, dtype=np.float64))
+        if meta["include_belief"]:
+            parts.append(belief.sat_matrix().astype(np.float32).ravel())
+        flat = np.concatenate(parts).astype(np.float32)
+        scaled = (flat - meta["obs_mean"]) / np.sqrt(meta["obs_var"] + meta["epsilon"])
+        return np.clip(scaled, -meta["clip_obs"], meta["clip_obs"]).astype(np.float32)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._readings = None
+
+    def act(self, observation: Any, info: dict | None = None) -> int:
+        self._readings = self._robot_vector(observation)[2 + 8 * self.config.n_tables:]
+        return super().act(observation, info)
+
+    def act_belief(self, belief: BeliefState) -> int:
+        readings = self._readings if self.config.enable_ask else None
+        mask = action_mask(self.config, belief.robot, [tb.obs for tb in belief.tables]).astype(bool)
+        action, _ = self._load().predict(self.observation(belief, readings), action_masks=mask,
+                                         deterministic=self.deterministic)
+        return int(action)
