@@ -3,9 +3,10 @@
     python benchmarks/vector_throughput.py [--tables 3] [--sizes 1,64,1024] [--seconds 3]
 
 Every row runs the same loop: a uniformly random legal action per env from ``info["action_mask"]``
-(drawn with one vectorized numpy call, the same for both), ``step``, autoreset. A table-tick is
+(drawn with one vectorized numpy call, the same for both), ``step``, autoreset, after 200 untimed
+warm-up steps (the batched env builds its rule rows for the states it meets). A table-tick is
 one table living one tick: a decision of ``ticks`` ticks at N tables counts ``N * ticks``. The
-rows are interleaved, each timed for ``--seconds``, so the ratio is measured side by side.
+two envs of a row are timed one after the other, each for ``--seconds``, in one run.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ def rate(env, n_tables: int, seconds: float, seed: int = 0) -> float:
     """Table-ticks per second of ``env`` over about ``seconds``."""
     _, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
+    for _ in range(200):  # warm-up, untimed
+        _, _, _, _, info = env.step(random_legal(info["action_mask"], rng))
     table_ticks, start, elapsed = 0, time.perf_counter(), 0.0
     while elapsed < seconds:
         for _ in range(20):

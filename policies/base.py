@@ -102,6 +102,10 @@ class Policy:
         self.tracker.reset()
         self._last_action: int | None = None
 
+    def prepare(self) -> None:
+        """One-off heavy setup (loading a model) that ``evaluate`` runs before timing an episode's
+        decisions; a no-op here. A policy must also work without it (then its first ``act`` pays)."""
+
     def act(self, observation: Any, info: dict | None = None) -> int:
         """The robot's action for an observation from ``env.last()`` or ``gymnasium`` ``step``."""
         vector = self._robot_vector(observation)
@@ -132,9 +136,11 @@ class Policy:
         size = robot_obs_length(cfg)
         sizes = (size,) if isinstance(observation, dict) else (size, size + cfg.n_tables * (cfg.sat_max + 1))
         if vector.ndim != 1 or len(vector) not in sizes:
-            raise ValueError(f"{self.name}: an observation of shape {vector.shape} does not come from an env with "
-                             f"this policy's config (n_tables={cfg.n_tables}, enable_ask={cfg.enable_ask}: "
-                             f"{size} entries); build the policy with the env's config")
+            lengths = " or ".join(map(str, sizes))
+            raise ValueError(f"{self.name}: an observation of shape {vector.shape} does not come from one env with "
+                             f"this policy's config (n_tables={cfg.n_tables}, enable_ask={cfg.enable_ask}: a vector "
+                             f"of {lengths} entries); build the policy with the env's config, and give it one env's "
+                             "observation at a time")
         return vector[:size]
 
     def act_belief(self, belief: BeliefState) -> int:  # pragma: no cover - abstract

@@ -3,7 +3,9 @@
 It plays a MaskablePPO agent (sb3-contrib) saved by ``restaurant-marl train``. The sidecar
 ``model.json`` beside ``model.zip`` says which observation the agent was trained on and holds
 the observation normalization; the agent acts through ``Policy.act`` like every other policy,
-its exact belief kept by the tracker (so the flat observation's belief part is the env's).
+its exact belief kept by the tracker (so the flat observation's belief part is the env's). With
+``deterministic=False`` it samples from the agent's action distribution with its own seeded
+generator (``seed``, and ``reset(seed=...)``), never torch's global one.
 torch and sb3-contrib are imported when the agent first acts, never by ``import policies``:
 install them with ``pip install ".[rl]"``.
 """
@@ -26,6 +28,9 @@ from .base import Policy
 __all__ = ["SB3Policy", "sidecar_path", "SIDECAR_VERSION"]
 
 SIDECAR_VERSION = 1
+_FREE = ("illegal_action", "illegal_reward")  # a masked agent never meets them
+_HOW = ("build it with the config it was trained on: RestaurantConfig.from_mapping(json.load(open("
+        "'model.json'))['config'])")
 
 
 def sidecar_path(model: Path) -> Path:
@@ -62,8 +67,13 @@ class SB3Policy(Policy):
         size = robot_obs_length(config) + (config.n_tables * (config.sat_max + 1) if meta["include_belief"] else 0)
         if mean.shape != (size,) or var.shape != (size,):
             raise ValueError(f"{self.name}: {self.path} was trained on observations of {mean.shape[0]} entries, "
-                             f"this config's have {size} (n_tables={config.n_tables}); build it with the config "
-                             f"it was trained on ({side} has it)")
+                             f"this config's have {size} (n_tables={config.n_tables}); {_HOW}")
+        trained = meta.get("config", {})
+        differ = [k for k, v in config.to_dict().items() if k in trained and trained[k] != v and k not in _FREE]
+        if differ:
+            raise ValueError(f"{self.name}: {self.path} was trained in another restaurant ("
+                             + ", ".join(f"{k}={trained[k]!r}, here {getattr(config, k)!r}" for k in differ[:3])
+                             + f"); {_HOW}")
         meta["obs_mean"], meta["obs_var"] = mean, var
         return meta
 
@@ -93,6 +103,9 @@ class SB3Policy(Policy):
         super().reset(seed)
         self._readings = None
 
+    def prepare(self) -> None:
+        self._load()
+
     def act(self, observation: Any, info: dict | None = None) -> int:
         self._readings = self._robot_vector(observation)[2 + 8 * self.config.n_tables:]
         return super().act(observation, info)
@@ -100,6 +113,14 @@ class SB3Policy(Policy):
     def act_belief(self, belief: BeliefState) -> int:
         readings = self._readings if self.config.enable_ask else None
         mask = action_mask(self.config, belief.robot, [tb.obs for tb in belief.tables]).astype(bool)
-        action, _ = self._load().predict(self.observation(belief, readings), action_masks=mask,
-                                         deterministic=self.deterministic)
-        return int(action)
+        model, obs = self._load(), self.observation(belief, readings)
+        if self.deterministic:
+            action, _ = model.predict(obs, action_masks=mask, deterministic=True)
+            return int(action)
+        import torch  # sampled from the policy's own generator (E2), not torch's global one
+
+        with torch.no_grad():
+            tensor, _ = model.policy.obs_to_tensor(obs)
+            probs = model.policy.get_distribution(tensor, action_masks=mask).distribution.probs[0].numpy()
+        probs = np.where(mask, probs.astype(np.float64), 0.0)
+        return int(self.rng.choice(len(probs), p=probs / probs.sum()))

@@ -14,6 +14,7 @@ from .table import OBS_FIELDS, STATE_FIELDS, TableModel
 from .aec_env import env, raw_env
 from .parallel_env import parallel_env
 from .gym_env import RobotEnv
+from .vector import WaitingTablesVectorEnv
 from .registration import ENV_ID, register_envs
 from .render import save_gif
 
@@ -25,5 +26,5 @@ __all__ = [
     "RestaurantConfig", "Coordinator", "CoordinatorState", "StepResult", "BeliefModel", "BeliefState", "BeliefStep",
     "TableBelief", "TableOutcome", "TableModel", "Tick", "Kind", "Request", "NOOP", "IllegalActionError",
     "encode_action", "decode_action", "action_name", "action_mask", "STATE_FIELDS", "OBS_FIELDS",
-    "env", "raw_env", "parallel_env", "RobotEnv", "ENV_ID", "save_gif",
+    "env", "raw_env", "parallel_env", "RobotEnv", "WaitingTablesVectorEnv", "ENV_ID", "save_gif",
 ]

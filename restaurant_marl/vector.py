@@ -18,8 +18,10 @@ Per env as RobotEnv: the decision's total, undiscounted; ``info["ticks"]`` is ea
 length (discount a decision by ``gamma ** ticks``; ``info["tick_rewards"]`` (B, 3) has the
 per-tick totals). ``autoreset_mode="next_step"`` (Gymnasium 1.x's default): the step after an
 env terminates or truncates resets it, ignoring its action, with reward 0 and both flags False.
-``"same_step"``: an env that ends is reset in the same step; its last observation is then in
-``info["final_obs"]`` (the batch, valid where ``info["_final_obs"]``).
+``"same_step"``: an env that ends is reset in the same step, as in Gymnasium's SyncVectorEnv: the
+step returns its reset observation and info, and its last ones are in ``info["final_obs"]`` and
+``info["final_info"]`` (the batch, valid where ``info["_final_obs"]``). Gymnasium's vector
+``NormalizeObservation`` accepts next-step autoreset only.
 
 ### Seeding
 ``reset(seed=s)`` seeds env i with ``s + i`` (a list gives one seed per env), so env i replays
@@ -114,11 +116,13 @@ class WaitingTablesVectorEnv(VectorEnv):
         ended = terminated | truncated
         obs, info = self._observation(), self._info(result, live)
         if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
-            if ended.any():
-                info["final_obs"], info["_final_obs"] = obs, ended
-                self.sim.reset(np.flatnonzero(ended))
+            if ended.any():  # Gymnasium's convention: the reset's obs and info, the last ones under final_
+                final_obs, final_info = obs, info
+                rows = np.flatnonzero(ended)
+                self.sim.reset(rows)
                 obs = self._observation()
-                info["action_mask"] = self.sim.mask.copy()
+                info = self._info(result, live, fresh=rows)
+                info.update(final_obs=final_obs, _final_obs=ended, final_info=final_info, _final_info=ended)
         else:
             self._autoreset = ended
         return obs, rewards, terminated, truncated, info
@@ -147,8 +151,9 @@ class WaitingTablesVectorEnv(VectorEnv):
             obs["belief"] = sim.belief.astype(np.float32)
         return obs
 
-    def _info(self, result: BatchResult | None, live: np.ndarray) -> dict[str, np.ndarray]:
-        """Per-env info arrays; an env reset by this call has RobotEnv's reset values."""
+    def _info(self, result: BatchResult | None, live: np.ndarray, fresh: np.ndarray | None = None) -> dict:
+        """Per-env info arrays of the stepped envs ``live``; an env not stepped, or reset since
+        (``fresh``), has RobotEnv's reset values."""
         b, n = self.num_envs, self.config.n_tables
         info = {"action_mask": self.sim.mask.copy(), "ticks": np.zeros(b, dtype=np.int64),
                 "tick": self.sim.tick.copy(), "tick_rewards": np.zeros((b, MAX_TICKS_PER_DECISION)),
@@ -158,6 +163,9 @@ class WaitingTablesVectorEnv(VectorEnv):
             info["ticks"][live], info["tick_rewards"][live] = result.ticks, result.tick_rewards
             info["reading"][live], info["illegal"][live] = result.reading, result.illegal
             info["table_rewards"][live] = result.table_rewards
+        if fresh is not None:
+            info["ticks"][fresh], info["tick_rewards"][fresh], info["table_rewards"][fresh] = 0, 0.0, 0.0
+            info["reading"][fresh], info["illegal"][fresh] = -1, False
         for key in list(info):
             info["_" + key] = np.ones(b, dtype=bool)
         return info

@@ -256,3 +256,33 @@ def test_property_states_stay_in_the_spec_and_beliefs_sum_to_one(seed, n_tables,
         assert ((sim.sat >= 0) & (sim.sat <= venv.config.sat_max)).all()
         np.testing.assert_allclose(sim.belief.sum(axis=2), 1.0, atol=1e-12)
         assert (sim.belief[np.arange(8)[:, None], np.arange(n_tables), sim.sat] > 0).all()  # the truth is possible
+
+
+@pytest.mark.parametrize("mode", [gymnasium.vector.AutoresetMode.NEXT_STEP, gymnasium.vector.AutoresetMode.SAME_STEP])
+def test_steps_like_gymnasiums_sync_vector_env_in_both_autoreset_modes(mode):
+    """The batched env against Gymnasium's SyncVectorEnv of RobotEnv: observations, rewards, flags,
+    and in same-step mode the reset's info with the last ones under final_obs / final_info."""
+    kw, b = {"obs_mode": "flat", "include_belief": True, "max_ticks": 25}, 4
+    batched = make_vec(b, autoreset_mode=mode, **kw)
+    sync = gymnasium.make_vec(ENV_ID, num_envs=b, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode},
+                              **kw)
+    ob, ib = batched.reset(seed=3)
+    os_, is_ = sync.reset(seed=3)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(120):
+        actions = np.array([rng.choice(np.flatnonzero(m)) for m in ib["action_mask"]])
+        ob, rb, tb, trb, ib = batched.step(actions)
+        os_, rs, ts, trs, is_ = sync.step(actions)
+        np.testing.assert_array_equal(ob, os_)
+        np.testing.assert_array_equal(rb, rs)
+        np.testing.assert_array_equal(tb | trb, ts | trs)
+        for key in ("ticks", "tick", "action_mask", "illegal"):
+            np.testing.assert_array_equal(ib[key], np.stack(is_[key]).astype(ib[key].dtype), err_msg=key)
+        if "final_obs" in is_:
+            ends += 1
+            done = is_["_final_obs"]
+            np.testing.assert_array_equal(ib["_final_obs"], done)
+            np.testing.assert_array_equal(ib["final_obs"][done], np.stack(is_["final_obs"][done]))
+            np.testing.assert_array_equal(ib["final_info"]["tick"][done], is_["final_info"]["tick"][done])
+    assert mode == gymnasium.vector.AutoresetMode.NEXT_STEP or ends > 0

@@ -1,4 +1,4 @@
-"""The ``restaurant-marl`` command: ``evaluate``, ``render``, ``train``, ``policies``.
+"""The ``restaurant-marl`` command: ``evaluate``, ``render``, ``train``, ``sweep``, ``report``, ``policies``.
 
     restaurant-marl evaluate [--tables N] [--config scenario.toml] [--policies SPEC,SPEC,...] [--episodes E]
                              [--seed S] [--horizon H] [--time-budget SECONDS] [--discount G] [--workers W]
@@ -7,6 +7,8 @@
                            [--time-budget SECONDS] [--fps F] [--max-frames M] --out episode.gif
     restaurant-marl train [--tables N] [--config scenario.toml] [--steps S] [--seed S] [--episodes E]
                           [--evaluations K] [--discount G] [--workers W] [--out DIR] [--quiet]
+    restaurant-marl sweep grid.toml --out DIR [--backend processes|ray] [--workers W] [--ray-address ADDR] [--quiet]
+    restaurant-marl report DIR
     restaurant-marl policies [--tables N] [--config scenario.toml]
 
 A policy is a spec, ``name[:key=value[:key=value...]]`` (:mod:`policies.lab.specs`): ``--policies
@@ -37,6 +39,7 @@ from . import evaluate as ev
 from . import report
 from .outputs import OutputError, OutputLock, prepare_output_dir, remove_stale, write_all
 from .scenario import ScenarioError, load_config
+from .backends import BACKENDS
 from .specs import PolicySpec, parse_spec, parse_specs
 
 DEFAULT_POLICIES = "fcfs,whittle,mtp,mtp-adaptive"
@@ -127,6 +130,21 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--workers", type=int, default=None, help="processes for the fcfs and mtp episodes (default: cores)")
     t.add_argument("--out", default="train", help="output folder (default ./train)")
     t.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    w = sub.add_parser("sweep", help="run a grid of scenarios x policies x seeds into DIR/results.sqlite; "
+                                      "rerun to resume")
+    w.set_defaults(command_parser=w)
+    w.add_argument("grid", help="the grid file (TOML: [scenario] fields, [run] policies, seeds, discount)")
+    w.add_argument("--out", required=True, help="output folder: results.sqlite is created or resumed there")
+    w.add_argument("--backend", choices=BACKENDS, default="processes",
+                   help="processes on this machine (default) or ray (the [ray] extra)")
+    w.add_argument("--workers", type=int, default=None,
+                   help="episodes in parallel (default: this machine's usable cores)")
+    w.add_argument("--ray-address", default=None,
+                   help="join this Ray cluster (e.g. ray://head:10001) instead of starting a local Ray")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    o = sub.add_parser("report", help="print a sweep's tables and write DIR/report.png")
+    o.set_defaults(command_parser=o)
+    o.add_argument("folder", help="a sweep's output folder (holding results.sqlite)")
     p = sub.add_parser("policies", help="list the policies and their parameters (defaults for the given config)")
     p.set_defaults(command_parser=p)
     _config_args(p)
@@ -313,6 +331,51 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .backends import make_backend
+    from .grid import GridError, load_grid
+    from .sweep import run_sweep
+
+    if args.workers is None:
+        args.workers = _usable_cores()
+    _at_least("--workers", args.workers, 1)
+    if args.ray_address is not None and args.backend != "ray":
+        raise UsageError("--ray-address needs --backend ray")
+    try:
+        grid = load_grid(args.grid)
+    except GridError as err:
+        raise UsageError(str(err)) from None
+    workers = args.workers if args.backend == "ray" else _capped(args.workers)
+    try:
+        backend = make_backend(args.backend, workers, args.ray_address)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    folder = prepare_output_dir(Path(args.out), ("results.sqlite", "report.png"))
+    with OutputLock(folder):
+        try:
+            counts = run_sweep(grid, folder, backend, progress=not args.quiet and sys.stderr.isatty())
+        except ValueError as err:  # the database holds another discount
+            raise UsageError(str(err)) from None
+    print(f"{counts['tasks']} episodes in the grid: {counts['skipped']} already done, {counts['ok']} run now, "
+          f"{counts['failed']} failed; `restaurant-marl report {folder}` tabulates them")
+    return 1 if counts["failed"] else 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .store import DB_NAME
+    from .sweep import format_report, load_report, plot_report
+
+    folder = Path(args.folder)
+    if not (folder / DB_NAME).is_file():
+        raise UsageError(f"{folder} holds no {DB_NAME}: give a sweep's --out folder")
+    content = load_report(folder)
+    print(format_report(content))
+    if content["episodes"]:
+        written = write_all(folder, {"report.png": lambda path: plot_report(path, content, folder)})
+        print(f"wrote {', '.join(str(folder / name) for name in written)}")
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     import gymnasium
 
@@ -356,13 +419,17 @@ def cmd_policies(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    commands = {"evaluate": cmd_evaluate, "render": cmd_render, "train": cmd_train, "policies": cmd_policies}
+    commands = {"evaluate": cmd_evaluate, "render": cmd_render, "train": cmd_train, "sweep": cmd_sweep,
+                "report": cmd_report, "policies": cmd_policies}
     try:
         return commands[args.command](args)
     except (UsageError, OutputError) as err:  # OutputError: --out unusable or in use, found before the work
         args.command_parser.print_usage(sys.stderr)
         print(f"restaurant-marl: error: {err}", file=sys.stderr)
         return 2
+    except ev.EpisodeError as err:  # a policy raised in an episode: its traceback, not ours
+        print(f"restaurant-marl: error: {err}", file=sys.stderr)
+        return 1
     except ImportError as err:  # an optional extra is missing: say which
         print(f"restaurant-marl: error: {err}", file=sys.stderr)
         return 1

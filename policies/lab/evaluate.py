@@ -1,9 +1,10 @@
 """The evaluation harness: paired-seed episodes of several policies and their statistics.
 
 Episode k runs with seed ``seed + k`` for every policy (common random numbers), so policies are
-compared on the same customers' luck. Tasks are generated lazily and go through an executor in
-a bounded window (at most ``2 * workers`` submitted ahead), so a million episodes never sit in
-memory as tasks; results come back in task order (policy as named, then seed), so
+compared on the same customers' luck. Tasks are generated lazily and go through a backend of
+:mod:`policies.lab.backends` (this process, a process pool, Ray: the machinery ``sweep`` runs
+on too) in a bounded window (at most ``2 * workers`` submitted ahead), so a million episodes
+never sit in memory as tasks; results come back in task order (policy as named, then seed), so
 ``workers=1`` and ``workers=W`` give the same rows. Policies act through ``Policy.act`` on the
 robot's observation, as in the envs.
 
@@ -16,8 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
@@ -32,8 +32,8 @@ from restaurant_marl.table import REQUEST
 from .specs import parse_spec
 from .stats import summary
 
-__all__ = ["EpisodeResult", "Task", "episode_tasks", "run_episode", "iter_results", "run_tasks", "evaluate",
-           "aggregate", "paired_difference"]
+__all__ = ["EpisodeResult", "EpisodeError", "Task", "episode_tasks", "run_episode", "iter_results", "run_tasks",
+           "evaluate", "aggregate", "summarize", "paired_difference"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,7 @@ def run_episode(task: Task) -> EpisodeResult:
     coord = Coordinator(cfg, seed=task.seed)
     policy = _policy(task)
     policy.reset(seed=task.seed)
+    policy.prepare()  # a model loaded here is not a decision's time
     g = task.discount
     disc = total = penalty = 0.0
     seconds, leave, trace = [], [], []
@@ -147,60 +148,72 @@ def episode_tasks(config: RestaurantConfig, names: Iterable[str], episodes: int,
             yield Task(config, label, frozen, seed + k, discount, trace, spec.name, cls)
 
 
-def _windowed(executor: Executor, tasks: Iterable[Task], window: int) -> Iterator[EpisodeResult]:
-    """Results in task order, with at most ``window`` tasks submitted and not yet yielded."""
-    pending: deque[Future] = deque()
-    try:
-        for task in tasks:
-            pending.append(executor.submit(run_episode, task))
-            if len(pending) >= window:
-                yield pending.popleft().result()
-        while pending:
-            yield pending.popleft().result()
-    finally:  # abandoned (an error, an interrupt): do not start what is still queued
-        for future in pending:
-            future.cancel()
+class EpisodeError(RuntimeError):
+    """An episode of ``evaluate`` raised: the task and the worker's traceback."""
 
 
-def iter_results(tasks: Iterable[Task], workers: int = 1,
-                 executor: Executor | None = None) -> Iterator[EpisodeResult]:
+def iter_results(tasks: Iterable[Task], workers: int = 1, executor: Executor | None = None,
+                 backend=None) -> Iterator[EpisodeResult]:
     """Run tasks as they are drawn, yielding results in task order; with ``workers > 1`` in a
-    process pool (or the given ``executor``), ``2 * workers`` tasks in flight at most."""
-    window = 2 * max(1, workers)
-    if executor is not None:
-        yield from _windowed(executor, tasks, window)
-    elif workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            yield from _windowed(pool, tasks, window)
-    else:
-        yield from map(run_episode, tasks)
+    process pool (or the given ``executor``, or any backend of :mod:`policies.lab.backends`),
+    ``2 * workers`` tasks in flight at most. The first failed episode raises :class:`EpisodeError`."""
+    from .backends import in_order, make_backend
+
+    backend = backend or make_backend("processes", max(1, workers), executor=executor)
+    outcomes = in_order(backend.run(tasks))
+    try:
+        for outcome in outcomes:
+            if outcome.error is not None:
+                task = outcome.task
+                raise EpisodeError(f"policy {task.policy!r}, seed {task.seed}, failed:\n{outcome.error}")
+            yield outcome.result
+    finally:
+        outcomes.close()
 
 
 def run_tasks(tasks: Iterable[Task], workers: int = 1, executor: Executor | None = None,
-              progress: Callable[[Iterable], Iterable] | None = None) -> list[EpisodeResult]:
+              progress: Callable[[Iterable], Iterable] | None = None, backend=None) -> list[EpisodeResult]:
     """Every task's result, in task order; ``progress`` wraps the stream of results (a bar)."""
     wrap = progress or (lambda it: it)
-    return list(wrap(iter_results(tasks, workers, executor)))
+    return list(wrap(iter_results(tasks, workers, executor, backend)))
 
 
 def aggregate(results: list[EpisodeResult]) -> dict[str, Any]:
-    """Per-policy statistics for results.json."""
-    out: dict[str, Any] = {}
-    for name in dict.fromkeys(r.policy for r in results):
+    """Per-policy statistics for results.json: :func:`summarize` of the rows, with the seconds of
+    every single decision (p50, p95), which the rows only hold as means and maxima."""
+    out = summarize([r.row() for r in results])
+    for name, stats in out.items():
         rs = [r for r in results if r.policy == name]
-        secs = np.concatenate([r.decision_seconds for r in rs]).astype(np.float64)
+        stats["decision_seconds"] = _seconds_summary(np.concatenate([r.decision_seconds for r in rs]).astype(np.float64))
         sats = [s for r in rs for s in r.leave_satisfaction]
+        stats["mean_leave_satisfaction"] = sum(sats) / len(sats) if sats else None  # exact, not from rounded means
+    return out
+
+
+def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per-policy statistics of episode rows (``EpisodeResult.row()``, or a sweep's database rows):
+    the one tabulation behind ``evaluate``'s results.json and ``report``'s tables."""
+    out: dict[str, Any] = {}
+    for name in dict.fromkeys(r["policy"] for r in rows):
+        rs = [r for r in rows if r["policy"] == name]
+        left = sum(r["parties_left"] for r in rs)
+        sat_total = sum(r["mean_leave_satisfaction"] * r["parties_left"] for r in rs if r["parties_left"])
+        decisions = sum(r["decisions"] for r in rs)
         out[name] = {
             "episodes": len(rs),
-            "discounted_return": summary([r.discounted_return for r in rs]),
-            "return": summary([r.episode_return for r in rs]),
-            "ticks": summary([r.ticks for r in rs]),
-            "decisions": summary([r.decisions for r in rs]),
-            "terminated_fraction": sum(r.terminated for r in rs) / len(rs),
-            "decision_seconds": _seconds_summary(secs),
-            "mean_leave_satisfaction": (sum(sats) / len(sats)) if sats else None,
-            "parties_left": len(sats),
-            "total_waiting_penalty": sum(r.waiting_penalty for r in rs),
+            "discounted_return": summary([r["discounted_return"] for r in rs]),
+            "return": summary([r["return"] for r in rs]),
+            "ticks": summary([r["ticks"] for r in rs]),
+            "decisions": summary([r["decisions"] for r in rs]),
+            "terminated_fraction": sum(bool(r["terminated"]) for r in rs) / len(rs),
+            "decision_seconds": {
+                "mean": sum(r["mean_decision_seconds"] * r["decisions"] for r in rs) / decisions if decisions
+                else math.nan,
+                "p50": math.nan, "p95": math.nan,
+                "max": max((r.get("max_decision_seconds", math.nan) for r in rs), default=math.nan)},
+            "mean_leave_satisfaction": sat_total / left if left else None,
+            "parties_left": left,
+            "total_waiting_penalty": sum(r["waiting_penalty"] for r in rs),
         }
     return out
 
@@ -212,16 +225,17 @@ def _seconds_summary(secs: np.ndarray) -> dict[str, float]:
             "p95": float(np.percentile(secs, 95)), "max": float(secs.max())}
 
 
-def paired_difference(results: list[EpisodeResult], a: str, b: str) -> dict[str, Any]:
-    """Discounted return of ``a`` minus ``b`` on the same seeds: mean and 95% CI."""
-    by_seed = {(r.policy, r.seed): r.discounted_return for r in results}
+def paired_difference(results: list[EpisodeResult] | list[dict[str, Any]], a: str, b: str) -> dict[str, Any]:
+    """Discounted return of ``a`` minus ``b`` on the same seeds: mean and 95% CI (results or rows)."""
+    rows = [r if isinstance(r, dict) else r.row() for r in results]
+    by_seed = {(r["policy"], r["seed"]): r["discounted_return"] for r in rows}
     seeds = sorted(s for (p, s) in by_seed if p == a and (b, s) in by_seed)
     return summary([by_seed[(a, s)] - by_seed[(b, s)] for s in seeds])
 
 
 def evaluate(config: RestaurantConfig, names: list[str], episodes: int, seed: int = 0, discount: float = 0.95,
              params: dict[str, dict[str, Any]] | None = None, workers: int = 1, trace: bool = False,
-             executor: Executor | None = None, progress=None) -> list[EpisodeResult]:
+             executor: Executor | None = None, progress=None, backend=None) -> list[EpisodeResult]:
     """Every policy spec in ``names`` on episodes ``seed .. seed + episodes - 1`` (paired seeds), in that order."""
     tasks = episode_tasks(config, names, episodes, seed, discount, params, trace)
-    return run_tasks(tasks, workers, executor, progress)
+    return run_tasks(tasks, workers, executor, progress, backend)

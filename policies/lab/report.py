@@ -86,17 +86,19 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         writer.writerows(rows)
 
 
-def format_table(summary: dict[str, Any], diffs: dict[str, Any], discount: float) -> str:
+def format_table(summary: dict[str, Any], diffs: dict[str, Any], discount: float, seconds: str = "p95") -> str:
+    """The paired comparison table; ``seconds`` names the column beside the mean seconds per
+    decision: "p95" (evaluate, which has every decision's time) or "max" (a sweep's database)."""
     width = max([14, *(len(name) + 1 for name in summary)])  # a spec may be longer than a name
     lines = [f"{'policy':<{width}} {'episodes':>8} {'discounted return (95% CI)':>34} {'return':>10} {'ticks':>6} "
-             f"{'s/decision':>11} {'p95 s':>8} {'leave sat':>9}"]
+             f"{'s/decision':>11} {seconds + ' s':>8} {'leave sat':>9}"]
     for name, s in summary.items():
         d = s["discounted_return"]
         ci = f"{d['mean']:10.1f} [{d['ci95'][0]:9.1f}, {d['ci95'][1]:9.1f}]"
         sat = s["mean_leave_satisfaction"]
         lines.append(f"{name:<{width}} {s['episodes']:>8} {ci:>34} {s['return']['mean']:>10.1f} "
                      f"{s['ticks']['mean']:>6.1f} {s['decision_seconds']['mean']:>11.5f} "
-                     f"{s['decision_seconds']['p95']:>8.4f} {'-' if sat is None else f'{sat:.2f}':>9}")
+                     f"{s['decision_seconds'][seconds]:>8.4f} {'-' if sat is None else f'{sat:.2f}':>9}")
     for label, d in diffs.items():
         lines.append(f"paired {label}: {d['mean']:.1f}, 95% CI [{d['ci95'][0]:.1f}, {d['ci95'][1]:.1f}] "
                      f"over {d['n']} seeds (discount {discount})")

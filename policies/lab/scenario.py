@@ -17,7 +17,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["ScenarioError", "load_config"]
+__all__ = ["ScenarioError", "load_config", "read_toml"]
 
 
 class ScenarioError(ValueError):
@@ -26,7 +26,7 @@ class ScenarioError(ValueError):
 
 def load_config(path: str | None, tables: int | None) -> RestaurantConfig:
     """The scenario file's config (the default config without one), ``--tables`` on top."""
-    values = _config_values(path, _read_toml(path)) if path is not None else {}
+    values = _config_values(path, read_toml(path)) if path is not None else {}
     if tables is not None:
         values["n_tables"] = tables
     try:
@@ -35,7 +35,7 @@ def load_config(path: str | None, tables: int | None) -> RestaurantConfig:
         raise ScenarioError(f"scenario {path or '(command line)'}: {err}") from None
 
 
-def _read_toml(path: str) -> dict[str, Any]:
+def read_toml(path: str) -> dict[str, Any]:
     try:
         with open(path, "rb") as f:
             data = f.read()

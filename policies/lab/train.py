@@ -9,10 +9,14 @@ are those of the per-tick discounted return that ``evaluate`` reports. An episod
 ``max_ticks`` is treated as terminal (the return evaluated stops there; the observation has no
 clock, and ``0.95 ** 180`` is 1e-4 of the first tick).
 
+PPO collects whole rollouts (16 envs x 256 decisions = 4096 steps), so ``--steps`` is rounded up
+to a whole number of them (``steps_trained`` in train.json), and the learning curve has a point
+at most once per update, the last one the saved model's.
+
 Observations are the flat float32 vector with the belief (``obs_mode="flat"``,
 ``include_belief=True``), normalized by ``VecNormalize`` (running mean and variance, clipped at
 10); rewards, which reach -1024 per table per tick, are scaled by the running deviation of the
-discounted return. The normalization is saved beside the model (``model.json``), which
+return discounted per decision (``VecNormalize``'s own estimate: only a scale). The normalization is saved beside the model (``model.json``), which
 :class:`policies.learned.SB3Policy` reads back.
 
 This module imports torch and sb3-contrib (the ``[rl]`` extra): the command line imports it
@@ -23,10 +27,8 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -45,6 +47,7 @@ from restaurant_marl.vector import WaitingTablesVectorEnv
 from .. import learned
 from . import evaluate as ev
 from . import report
+from .backends import ProcessBackend, SerialBackend
 from .outputs import atomic_path, write_all
 
 __all__ = ["TrainRun", "RestaurantVecEnv", "SemiMarkovBuffer", "agent_returns", "train", "TRAIN_OUTPUTS",
@@ -103,10 +106,15 @@ class RestaurantVecEnv(VecEnv):
 
     def step_wait(self):
         obs, _, terminated, truncated, info = self.venv.step(self._actions)
-        self.last_ticks = info["ticks"]
-        rewards = info["tick_rewards"] @ self.weights
         dones = terminated | truncated
-        infos: list[dict[str, Any]] = [{"ticks": int(t)} for t in info["ticks"]]
+        ticks, tick_rewards = info["ticks"], info["tick_rewards"]
+        if dones.any():  # an ended env's info is its reset's; its last step's is under final_info
+            final = info["final_info"]
+            ticks = np.where(dones, final["ticks"], ticks)
+            tick_rewards = np.where(dones[:, None], final["tick_rewards"], tick_rewards)
+        self.last_ticks = ticks
+        rewards = tick_rewards @ self.weights
+        infos: list[dict[str, Any]] = [{"ticks": int(t)} for t in ticks]
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = info["final_obs"][i]
         return obs, rewards.astype(np.float32), dones, infos
@@ -203,10 +211,11 @@ def _save_model(model: MaskablePPO, norm: VecNormalize, config: RestaurantConfig
 class _Progress(BaseCallback):
     """A tqdm bar over the steps, the learning curve's evaluations, and a checkpoint at each."""
 
-    def __init__(self, run: TrainRun, norm: VecNormalize, seeds: list[int], on_point: Callable[[dict], None]):
+    def __init__(self, run: TrainRun, norm: VecNormalize, seeds: list[int], on_point: Callable[[dict], None],
+                 rollout: int):
         super().__init__()
         self.run, self.norm, self.seeds, self.on_point = run, norm, seeds, on_point
-        self.every = max(1, run.steps // run.evaluations)
+        self.every = max(rollout, run.steps // run.evaluations)  # a point per update at most: the model changes
         self.next_at, self.bar = self.every, None
 
     def _on_training_start(self) -> None:
@@ -218,10 +227,14 @@ class _Progress(BaseCallback):
     def _on_step(self) -> bool:
         if self.bar is not None:
             self.bar.update(min(self.num_timesteps, self.run.steps) - self.bar.n)
-        if self.num_timesteps >= self.next_at:
-            self.next_at += self.every
-            self._evaluate()
         return True
+
+    def _on_rollout_start(self) -> None:
+        """After each update: a point of the curve when its turn has come (the model just changed)."""
+        if self.num_timesteps >= self.next_at:
+            while self.next_at <= self.num_timesteps:
+                self.next_at += self.every
+            self._evaluate()
 
     def _evaluate(self) -> None:
         returns = agent_returns(self.model, self.norm.normalize_obs, self.run.config, self.seeds, self.run.discount)
@@ -232,6 +245,8 @@ class _Progress(BaseCallback):
             self.bar.set_postfix(validation=f"{point['mean']:.1f}")
 
     def _on_training_end(self) -> None:
+        """The last point is the saved model's (the final update came after the last rollout)."""
+        self._evaluate()
         if self.bar is not None:
             self.bar.close()
 
@@ -242,12 +257,12 @@ def _mean_ci(values: np.ndarray) -> dict[str, Any]:
     return {"mean": s["mean"], "ci95": s["ci95"], "n": s["n"]}
 
 
-def _baselines(run: TrainRun, seeds: list[int], executor) -> dict[str, dict[str, Any]]:
+def _baselines(run: TrainRun, seeds: list[int], backend) -> dict[str, dict[str, Any]]:
     """fcfs's and mtp's returns on the validation seeds: the learning curve's reference lines."""
     tasks = [task for name in ("fcfs", "mtp") for task in
              ev.episode_tasks(run.config, [name], len(seeds), seeds[0], run.discount,
                               {"mtp": {"discount": run.discount}})]
-    results = ev.run_tasks(tasks, run.workers, executor)
+    results = ev.run_tasks(tasks, backend=backend)
     return {name: _mean_ci(np.array([r.discounted_return for r in results if r.policy == name]))
             for name in ("fcfs", "mtp")}
 
@@ -270,7 +285,7 @@ def _plot(path: Path, curve: list[dict], lines: dict[str, dict]) -> None:
         axis.set_xlabel("environment steps (decisions)")
         axis.set_ylabel("mean discounted return (95% CI, symlog)")
         axis.set_title(f"learning curve on {curve[0]['n'] if curve else 0} validation seeds")
-        axis.legend(loc="lower right")
+        axis.legend(loc="best")
         fig.tight_layout()
         fig.savefig(path, dpi=100, format="png")
     finally:
@@ -290,21 +305,20 @@ def train(run: TrainRun) -> dict[str, Any]:
     model.rollout_buffer.clock = vec
     seeds = list(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + run.validation_episodes))
     # spawned workers: forking a process whose torch has started its threads can hang the child
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=run.workers, mp_context=context) as pool:
-        executor = pool if run.workers > 1 else None
-        lines = _baselines(run, seeds, executor)
-        curve: list[dict] = []
-        model.learn(total_timesteps=run.steps, callback=_Progress(run, norm, seeds, curve.append))
-        trained = time.perf_counter() - started
-        _save_model(model, norm, run.config, run.out, "model")
-        for point in curve:
-            point["seconds"] -= started
-        params = {"fcfs": {}, "mtp": {"discount": run.discount}, "sb3": {"path": str(run.out / "model.zip")}}
-        results = ev.evaluate(run.config, list(params), run.episodes, 0, run.discount, params, run.workers,
-                              executor=executor)
+    backend = ProcessBackend(run.workers, start_method="spawn") if run.workers > 1 else SerialBackend()
+    lines = _baselines(run, seeds, backend)
+    curve: list[dict] = []
+    rollout = hp["n_envs"] * hp["n_steps"]
+    model.learn(total_timesteps=run.steps, callback=_Progress(run, norm, seeds, curve.append, rollout))
+    trained = time.perf_counter() - started
+    _save_model(model, norm, run.config, run.out, "model")
+    for point in curve:
+        point["seconds"] -= started
+    params = {"fcfs": {}, "mtp": {"discount": run.discount}, "sb3": {"path": str(run.out / "model.zip")}}
+    results = ev.evaluate(run.config, list(params), run.episodes, 0, run.discount, params, backend=backend)
     final = report.make_report(run.config, run.episodes, 0, run.discount, params, results, list(params))
-    content = {"command": "train", "config": run.config.to_dict(), "steps": run.steps, "seed": run.seed,
+    content = {"command": "train", "config": run.config.to_dict(), "steps": run.steps,
+               "steps_trained": int(model.num_timesteps), "seed": run.seed,
                "discount": run.discount, "algorithm": "MaskablePPO", "hyperparameters": hp,
                "training_seconds": trained, "validation_seeds": [seeds[0], len(seeds)], "learning_curve": curve,
                "validation_baselines": lines, "held_out_seeds": [0, run.episodes],

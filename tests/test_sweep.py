@@ -1,0 +1,242 @@
+"""`restaurant-marl sweep` and `report` (issue 173): grids, backends, the database, resuming."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+import policies
+from policies.baselines import FCFSPolicy
+from policies.lab import cli
+from policies.lab.backends import ProcessBackend, SerialBackend
+from policies.lab.grid import GridError, parse_grid
+from policies.lab.store import DB_NAME
+from policies.lab.sweep import run_sweep
+
+SMALL = {"scenario": {"n_tables": [1, 2], "max_ticks": 30},
+         "run": {"policies": ["fcfs", "mtp:horizon=3"], "seeds": [4, 3], "discount": 0.9}}
+RESULT_COLUMNS = 'scenario, policy, seed, status, discounted_return, "return", ticks, decisions, terminated'
+
+
+def rows(folder: Path) -> list[tuple]:
+    with sqlite3.connect(folder / DB_NAME) as db:
+        return sorted(db.execute(f"SELECT {RESULT_COLUMNS} FROM episodes"))
+
+
+def write_grid(path: Path, text: str) -> Path:
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.fixture
+def registry():
+    saved = dict(policies.REGISTRY)
+    yield policies.REGISTRY
+    policies.REGISTRY.clear()
+    policies.REGISTRY.update(saved)
+
+
+class FailsOnSeed5(FCFSPolicy):
+    """fcfs, except that episode seed 5 raises: a policy bug in the middle of a sweep."""
+
+    def reset(self, seed=None):
+        if seed == 5:
+            raise RuntimeError("a policy bug on seed 5")
+        super().reset(seed)
+
+
+class KillsItsWorkerOnce(FCFSPolicy):
+    """fcfs, except that the first episode of seed 4 kills its worker process (SIGKILL)."""
+
+    marker = ""
+
+    def reset(self, seed=None):
+        if seed == 4 and self.marker and not os.path.exists(self.marker):
+            Path(self.marker).touch()
+            os.kill(os.getpid(), signal.SIGKILL)
+        super().reset(seed)
+
+
+# -- the grid ---------------------------------------------------------------------------------
+def test_a_grid_is_the_product_of_its_lists():
+    grid = parse_grid({"scenario": {"n_tables": [2, 3], "enable_ask": [False, True], "grid": [9, 9],
+                                    "penalty_bases": {"sweep": [[2.0], [1.5]]}},
+                       "run": {"policies": ["fcfs"], "seeds": 3}})
+    assert len(grid.scenarios) == 8 and grid.n_tasks == 24 and grid.seeds == range(3)
+    assert grid.scenarios[0].grid == (9, 9)  # a list-valued field is fixed unless {sweep = [...]}
+    assert [c.n_tables for c in grid.scenarios[:4]] == [2, 2, 2, 2]
+    assert grid.points[-1] == {"n_tables": 3, "enable_ask": True, "penalty_bases": [1.5]}
+    assert grid.discount == 0.95 and grid.params["fcfs"] == {}
+
+
+@pytest.mark.parametrize("document, named", [
+    ({"scenario": {"n_tabels": [2]}, "run": {"policies": ["fcfs"], "seeds": 2}}, "n_tabels"),
+    ({"scenario": {"n_tables": [2, 0]}, "run": {"policies": ["fcfs"], "seeds": 2}}, "n_tables"),
+    ({"scenario": {}, "run": {"policies": ["fcfs", "nope"], "seeds": 2}}, "nope"),
+    ({"scenario": {}, "run": {"policies": ["mtp:horizon=0"], "seeds": 2}}, "horizon"),
+    ({"scenario": {}, "run": {"policies": ["fcfs"], "seeds": 0}}, "seeds"),
+    ({"scenario": {}, "run": {"policies": ["fcfs"], "seeds": [1, 2, 3]}}, "seeds"),
+    ({"scenario": {}, "run": {"policies": ["fcfs"], "seeds": 2, "discount": 2}}, "discount"),
+    ({"scenario": {}, "run": {"policies": ["fcfs"], "seeds": 2, "episodes": 2}}, "episodes"),
+    ({"scenario": {"n_tables": []}, "run": {"policies": ["fcfs"], "seeds": 2}}, "n_tables"),
+    ({"scenario": {}, "run": {"policies": [], "seeds": 2}}, "policies"),
+    ({"scenario": {}}, "[run]"),
+    ({"scenario": {}, "run": {"policies": ["fcfs"], "seeds": 2}, "extra": {}}, "extra"),
+    ({"scenario": {"enable_ask": True}, "run": {"policies": ["optimal"], "seeds": 2}}, "optimal"),
+])
+def test_a_bad_grid_is_refused_with_the_field_named(document, named):
+    with pytest.raises(GridError, match=named.replace("[", r"\[").replace("]", r"\]")):
+        parse_grid(document)
+
+
+def test_the_command_refuses_a_bad_grid_before_any_work(tmp_path, capsys):
+    path = write_grid(tmp_path / "g.toml", """
+        [scenario]
+        n_tables = [2, -1]
+        [run]
+        policies = ["fcfs"]
+        seeds = 2
+    """)
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "n_tables" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+# -- backends: the same rows ------------------------------------------------------------------
+def test_the_same_rows_on_one_and_two_processes(tmp_path):
+    grid = parse_grid(SMALL)
+    one = run_sweep(grid, tmp_path / "a", SerialBackend())
+    two = run_sweep(grid, tmp_path / "b", ProcessBackend(2))
+    assert one == two == {"tasks": 12, "skipped": 0, "ok": 12, "failed": 0}
+    assert rows(tmp_path / "a") == rows(tmp_path / "b") and len(rows(tmp_path / "a")) == 12
+
+
+@pytest.mark.ray
+def test_the_same_rows_on_a_local_ray(tmp_path):
+    pytest.importorskip("ray")
+    from policies.lab.backends import RayBackend
+
+    grid = parse_grid(SMALL)
+    run_sweep(grid, tmp_path / "a", SerialBackend())
+    assert run_sweep(grid, tmp_path / "r", RayBackend(2))["ok"] == 12
+    assert rows(tmp_path / "a") == rows(tmp_path / "r")
+
+
+def test_ray_with_authentication_turned_off_is_refused(monkeypatch):
+    from policies.lab.backends import RayBackend
+
+    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")
+    with pytest.raises(ValueError, match="RAY_AUTH_MODE"):
+        RayBackend(2)
+
+
+# -- resuming ---------------------------------------------------------------------------------
+def test_a_rerun_skips_what_is_done_and_a_changed_grid_adds_only_new_tasks(tmp_path):
+    grid = parse_grid(SMALL)
+    assert run_sweep(grid, tmp_path, SerialBackend())["ok"] == 12
+    assert run_sweep(grid, tmp_path, SerialBackend()) == {"tasks": 12, "skipped": 12, "ok": 0, "failed": 0}
+    wider = parse_grid({**SMALL, "run": {**SMALL["run"], "seeds": [4, 5]}})
+    assert run_sweep(wider, tmp_path, SerialBackend()) == {"tasks": 20, "skipped": 12, "ok": 8, "failed": 0}
+    assert len(rows(tmp_path)) == 20
+
+
+def test_another_discount_is_refused_for_the_same_database(tmp_path):
+    run_sweep(parse_grid(SMALL), tmp_path, SerialBackend())
+    with pytest.raises(ValueError, match="discount"):
+        run_sweep(parse_grid({**SMALL, "run": {**SMALL["run"], "discount": 0.5}}), tmp_path, SerialBackend())
+
+
+@pytest.mark.slow
+def test_a_driver_killed_midway_and_rerun_ends_with_one_row_per_task(tmp_path):
+    path = write_grid(tmp_path / "g.toml", """
+        [scenario]
+        n_tables = [2, 3]
+        [run]
+        policies = ["fcfs", "mtp:horizon=5"]
+        seeds = 12
+    """)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "policies.lab.cli", "sweep", str(path), "--out", str(out), "--workers", "2",
+               "--quiet"]
+    driver = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and driver.poll() is None:
+        time.sleep(0.2)
+        if (out / DB_NAME).exists() and len(rows(out)) >= 10:
+            break
+    assert driver.poll() is None, "the sweep ended before it could be killed: make the grid bigger"
+    os.killpg(driver.pid, signal.SIGKILL)  # the driver and its workers, mid-sweep
+    driver.wait()
+    partial = len(rows(out))
+    assert 10 <= partial < 48
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert f"{partial} already done" in done.stdout
+    final = rows(out)
+    assert len(final) == 48 and len({r[:3] for r in final}) == 48 and all(r[3] == "ok" for r in final)
+    fresh = tmp_path / "fresh"
+    subprocess.run([*command[:6], str(fresh), *command[7:]], check=True, capture_output=True, timeout=600)
+    assert rows(fresh) == final  # nothing lost, nothing run twice: the same rows as an uninterrupted sweep
+
+
+# -- failures ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("backend", [SerialBackend(), ProcessBackend(2)], ids=["serial", "processes"])
+def test_an_episode_that_raises_is_recorded_and_the_rest_finish(backend, registry, tmp_path):
+    policies.register("fails-on-5", FailsOnSeed5)
+    grid = parse_grid({"scenario": {"n_tables": 2, "max_ticks": 20}, "run": {"policies": ["fails-on-5"], "seeds": 8}})
+    assert run_sweep(grid, tmp_path, backend) == {"tasks": 8, "skipped": 0, "ok": 7, "failed": 1}
+    with sqlite3.connect(tmp_path / DB_NAME) as db:
+        seed, status, error, ret = db.execute(
+            "SELECT seed, status, error, discounted_return FROM episodes WHERE status = 'failed'").fetchone()
+    assert (seed, status, ret) == (5, "failed", None)
+    assert "RuntimeError: a policy bug on seed 5" in error and "Traceback" in error
+    assert run_sweep(grid, tmp_path, backend)["failed"] == 1  # a rerun retries it, keeping one row
+    assert len(rows(tmp_path)) == 8
+
+
+def test_a_killed_worker_is_replaced_and_its_episode_run_again(registry, tmp_path):
+    KillsItsWorkerOnce.marker = str(tmp_path / "killed")
+    policies.register("kills-once", KillsItsWorkerOnce)
+    grid = parse_grid({"scenario": {"n_tables": 2, "max_ticks": 20}, "run": {"policies": ["kills-once"], "seeds": 8}})
+    assert run_sweep(grid, tmp_path / "out", ProcessBackend(2)) == {"tasks": 8, "skipped": 0, "ok": 8, "failed": 0}
+    assert (tmp_path / "killed").exists()  # the worker really died
+    assert len(rows(tmp_path / "out")) == 8
+
+
+def test_evaluate_reports_a_failing_policy_without_our_traceback(registry, tmp_path, capsys):
+    policies.register("fails-on-5", FailsOnSeed5)
+    code = cli.main(["evaluate", "--policies", "fails-on-5", "--episodes", "6", "--workers", "1", "--quiet",
+                     "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 1 and "seed 5" in err and "a policy bug on seed 5" in err
+
+
+# -- the report -------------------------------------------------------------------------------
+def test_report_prints_each_scenario_and_writes_the_plot(tmp_path, capsys):
+    path = write_grid(tmp_path / "g.toml", """
+        [scenario]
+        n_tables = [1, 2]
+        max_ticks = 30
+        [run]
+        policies = ["fcfs", "mtp:horizon=3"]
+        seeds = [4, 3]
+        discount = 0.9
+    """)
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"]) == 0
+    assert "12 run now" in capsys.readouterr().out
+    assert cli.main(["report", str(tmp_path / "out")]) == 0
+    text = capsys.readouterr().out
+    assert "== n_tables=1 ==" in text and "== n_tables=2 ==" in text
+    assert text.count("paired fcfs - mtp:horizon=3") == 2  # every policy against the best
+    assert (tmp_path / "out" / "report.png").stat().st_size > 1000
+
+
+def test_report_of_a_folder_without_a_database_is_a_usage_error(tmp_path, capsys):
+    assert cli.main(["report", str(tmp_path)]) == 2
+    assert DB_NAME in capsys.readouterr().err
