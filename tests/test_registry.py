@@ -40,15 +40,6 @@ def known(name: str) -> bool:
     return name in policies.REGISTRY
 
 
-@pytest.fixture
-def registry():
-    """A test's registrations are undone after it: REGISTRY is the package's one dict."""
-    saved = dict(policies.REGISTRY)
-    yield policies.REGISTRY
-    policies.REGISTRY.clear()
-    policies.REGISTRY.update(saved)
-
-
 def untimed(results):
     return [r.row() | {"mean_decision_seconds": 0} for r in results]
 

@@ -34,14 +34,6 @@ def write_grid(path: Path, text: str) -> Path:
     return path
 
 
-@pytest.fixture
-def registry():
-    saved = dict(policies.REGISTRY)
-    yield policies.REGISTRY
-    policies.REGISTRY.clear()
-    policies.REGISTRY.update(saved)
-
-
 class FailsOnSeed5(FCFSPolicy):
     """fcfs, except that episode seed 5 raises: a policy bug in the middle of a sweep."""
 
@@ -240,3 +232,17 @@ def test_report_prints_each_scenario_and_writes_the_plot(tmp_path, capsys):
 def test_report_of_a_folder_without_a_database_is_a_usage_error(tmp_path, capsys):
     assert cli.main(["report", str(tmp_path)]) == 2
     assert DB_NAME in capsys.readouterr().err
+
+
+def test_ray_flags_are_checked_before_any_work(tmp_path, capsys, monkeypatch):
+    grid = write_grid(tmp_path / "g.toml", """
+        [run]
+        policies = ["fcfs"]
+        seeds = 2
+    """)
+    assert cli.main(["sweep", str(grid), "--out", str(tmp_path / "a"), "--ray-address", "x:1"]) == 2
+    assert "--ray-address needs --backend ray" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "ray", None)  # the [ray] extra not installed
+    assert cli.main(["sweep", str(grid), "--out", str(tmp_path / "b"), "--backend", "ray"]) == 1
+    assert 'pip install ".[ray]"' in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

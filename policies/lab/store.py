@@ -17,8 +17,8 @@ Schema (``episodes``, unique on ``scenario, policy, seed``):
 | error | TEXT | the traceback of a failed episode |
 | finished_at | TEXT | UTC, ISO 8601 |
 
-The ``meta`` table holds the discount (one per database: a return's meaning depends on it) and
-the fields the grids swept (the report's axes).
+The ``meta`` table holds the discount (one per database: a return's meaning depends on it), the
+fields the grids swept (the report's axes) and their policy specs in the grids' order.
 The database runs in WAL mode and every episode is one transaction, so a killed run loses at
 most the episodes still in flight; a rerun skips every ``'ok'`` row and runs the rest, failed
 ones included, replacing their row: one row per (scenario, policy, seed), whatever happened.
@@ -90,15 +90,17 @@ class Store:
             raise ValueError(f"{self.path} holds returns discounted by {stored}; this grid's discount is {discount}: "
                              "use another --out, or the same discount")
 
-    def add_swept(self, fields: list[str]) -> None:
-        """Remember which fields grids swept into this database (the report's axes)."""
-        known = self.swept()
-        merged = known + [f for f in fields if f not in known]
-        with self.db:
-            self.db.execute("INSERT OR REPLACE INTO meta VALUES ('swept', ?)", (json.dumps(merged),))
+    def add_grid(self, swept: list[str], specs: list[str]) -> None:
+        """Remember the fields grids swept (the report's axes) and their policies, in their order."""
+        for key, values in (("swept", swept), ("policies", specs)):
+            known = self.listed(key)
+            merged = known + [v for v in values if v not in known]
+            with self.db:
+                self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, json.dumps(merged)))
 
-    def swept(self) -> list[str]:
-        row = self.db.execute("SELECT value FROM meta WHERE key = 'swept'").fetchone()
+    def listed(self, key: str) -> list[str]:
+        """A list kept in ``meta`` ('swept' or 'policies'), empty if none."""
+        row = self.db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
         return [] if row is None else json.loads(row[0])
 
     def discount(self) -> float | None:

@@ -45,7 +45,7 @@ def run_sweep(grid: Grid, folder: Path, backend, on_outcome: Callable[[Outcome],
     """Run what the database lacks; returns the counts (tasks, skipped, ok, failed)."""
     with Store(folder) as store:
         store.claim_discount(grid.discount)
-        store.add_swept(list(grid.swept))
+        store.add_grid(list(grid.swept), list(grid.policies))
         finished = store.finished()
         keys = {scenario_key(c) for c in grid.scenarios}
         skipped = sum(1 for k, p, s in finished if k in keys and p in grid.params and s in grid.seeds)
@@ -79,7 +79,9 @@ def load_report(folder: Path) -> dict[str, Any]:
     to the best policy; plus the failed episodes."""
     with Store(folder) as store:
         rows = list(store.rows())
-        discount, swept = store.discount(), store.swept()
+        discount, swept, order = store.discount(), store.listed("swept"), store.listed("policies")
+    rank = {p: k for k, p in enumerate(order)}
+    rows.sort(key=lambda r: rank.get(r["policy"], len(rank)))  # stable: the grid's policy order
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] == "failed"]
     configs = {key: json.loads(key) for key in dict.fromkeys(r["scenario"] for r in rows)}
@@ -134,15 +136,19 @@ def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
     fig, axes = plt.subplots(2, len(fields), figsize=(5 * len(fields), 7), squeeze=False)
     try:
         with Store(folder) as store:
-            rows = list(store.rows("ok"))
-        policies = list(dict.fromkeys(r["policy"] for r in rows))
+            rows, order = list(store.rows("ok")), store.listed("policies")
+        found = set(r["policy"] for r in rows)
+        policies = [p for p in order if p in found] + sorted(found - set(order))
         for col, field in enumerate(fields):
             value_of = {r["scenario"]: json.dumps(json.loads(r["scenario"])[field]) for r in rows}
             values = [json.loads(v) for v in dict.fromkeys(value_of.values())]
             numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
             labels = values if numeric else [json.dumps(v) for v in values]
             xs = labels if numeric else list(range(len(values)))
-            for policy in policies:
+            span = (max(xs) - min(xs)) if len(xs) > 1 else 1.0
+            for k, policy in enumerate(policies):
+                shift = (k - (len(policies) - 1) / 2) * 0.012 * span  # side by side: equal values stay visible
+                at = [x + shift for x in xs]
                 means, errs, secs = [], [], []
                 for value in values:
                     text = json.dumps(value)
@@ -153,8 +159,8 @@ def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
                     decisions = sum(r["decisions"] for r in mine)
                     secs.append(sum(r["mean_decision_seconds"] * r["decisions"] for r in mine) / decisions
                                 if decisions else math.nan)
-                axes[0][col].errorbar(xs, means, yerr=errs, marker="o", capsize=4, label=policy)
-                axes[1][col].plot(xs, secs, marker="o", label=policy)
+                axes[0][col].errorbar(at, means, yerr=errs, marker="o", capsize=4, label=policy)
+                axes[1][col].plot(at, secs, marker="o", label=policy)
             for row in (0, 1):
                 axes[row][col].set_xlabel(field)
                 if not numeric:
