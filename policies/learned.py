@@ -13,6 +13,8 @@ install them with ``pip install ".[rl]"``.
 from __future__ import annotations
 
 import json
+import math
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +40,28 @@ def sidecar_path(model: Path) -> Path:
     return model.with_suffix(".json")
 
 
+def _sidecar_problem(meta: Any) -> str | None:
+    """What is wrong with a model.json's content, or None."""
+    if not isinstance(meta, dict):
+        return "not a JSON object"
+    expected = {"version": SIDECAR_VERSION, "algorithm": "MaskablePPO", "obs_mode": "flat"}
+    for key, value in expected.items():
+        if meta.get(key) != value:
+            return f"{key} is {meta.get(key)!r}, expected {value!r}"
+    if not isinstance(meta.get("include_belief"), bool) or not isinstance(meta.get("config"), dict):
+        return "include_belief must be true or false and config the RestaurantConfig fields"
+    try:
+        mean, var = np.asarray(meta["obs_mean"], dtype=np.float64), np.asarray(meta["obs_var"], dtype=np.float64)
+        clip, eps = float(meta["clip_obs"]), float(meta["epsilon"])
+    except (KeyError, TypeError, ValueError) as err:
+        return f"obs_mean, obs_var, clip_obs and epsilon must be numbers ({err})"
+    if mean.ndim != 1 or mean.shape != var.shape or not (np.isfinite(mean).all() and np.isfinite(var).all()):
+        return "obs_mean and obs_var must be equal-length lists of finite numbers"
+    if (var < 0).any() or not (0 < clip < math.inf) or not (0 < eps < math.inf):
+        return "obs_var must be >= 0, clip_obs and epsilon finite and > 0"
+    return None
+
+
 class SB3Policy(Policy):
     """A MaskablePPO agent trained by restaurant-marl train (path= its model.zip; needs the [rl] extra)."""
 
@@ -55,21 +79,27 @@ class SB3Policy(Policy):
         super().__init__(config, seed)
 
     def _sidecar(self, config: RestaurantConfig) -> dict[str, Any]:
-        """The sidecar's observation settings, checked against ``config``."""
+        """The sidecar's observation settings, checked against ``config``; the zip checked to be a
+        saved model (without importing torch: its ``data`` entry)."""
+        if not zipfile.is_zipfile(self.path) or "data" not in zipfile.ZipFile(self.path).namelist():
+            fail(self.name, "path", str(self.path), "a model.zip saved by `restaurant-marl train` (this file is not "
+                 "a Stable-Baselines3 model archive)")
         side = sidecar_path(self.path)
         try:
             meta = json.loads(side.read_text(encoding="utf-8"))
-            mean, var = np.asarray(meta["obs_mean"], dtype=np.float64), np.asarray(meta["obs_var"], dtype=np.float64)
-            float(meta["clip_obs"]), float(meta["epsilon"]), bool(meta["include_belief"])
-        except (OSError, ValueError, KeyError, TypeError) as err:
-            raise ValueError(f"{self.name}: {side} is missing or unreadable ({err}); a model saved by "
+            problem = _sidecar_problem(meta)
+        except (OSError, ValueError) as err:
+            problem = str(err)
+        if problem:
+            raise ValueError(f"{self.name}: {side} is missing or invalid ({problem}); a model saved by "
                              "`restaurant-marl train` has it beside model.zip") from None
+        mean, var = np.asarray(meta["obs_mean"], dtype=np.float64), np.asarray(meta["obs_var"], dtype=np.float64)
         size = robot_obs_length(config) + (config.n_tables * (config.sat_max + 1) if meta["include_belief"] else 0)
-        if mean.shape != (size,) or var.shape != (size,):
+        if mean.shape != (size,):
             raise ValueError(f"{self.name}: {self.path} was trained on observations of {mean.shape[0]} entries, "
                              f"this config's have {size} (n_tables={config.n_tables}); {_HOW}")
-        trained = meta.get("config", {})
-        differ = [k for k, v in config.to_dict().items() if k in trained and trained[k] != v and k not in _FREE]
+        trained = meta["config"]
+        differ = [k for k, v in config.to_dict().items() if trained.get(k) != v and k not in _FREE]
         if differ:
             raise ValueError(f"{self.name}: {self.path} was trained in another restaurant ("
                              + ", ".join(f"{k}={trained[k]!r}, here {getattr(config, k)!r}" for k in differ[:3])

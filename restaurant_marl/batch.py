@@ -12,8 +12,8 @@ State, for B envs of N tables and R robots (R = 1 today):
 | ``belief`` | (B, N, sat_max + 1) | the exact sat distributions (B1), only with ``with_belief`` |
 
 The rules are the scalar ones, read off the same :class:`~restaurant_marl.table.TableModel`
-(:mod:`restaurant_marl.batch_tables`); the robot's travel (M6, M11) is tabled from
-:mod:`restaurant_marl.robot` per (place, table). Randomness follows the scalar coordinator draw
+(:mod:`restaurant_marl.batch_tables`); the robot's travel (M6, M11) is :mod:`restaurant_marl.robot`'s
+array form of the same integer formula. Randomness follows the scalar coordinator draw
 for draw: env b has its own generator, and every draw it makes (initial sats, M8 rises, M14
 arrivals, M13 readings) is taken in the coordinator's order, so env b given the generator of a
 coordinator replays that coordinator's trajectory exactly, bit for bit.
@@ -29,12 +29,14 @@ from .actions import IllegalActionError, illegal_reason, raise_illegal
 from .batch_tables import TableArrays, cdf_arrays, sample_cdf
 from .codes import Kind, tick_of
 from .config import RestaurantConfig, check_config
-from .robot import goto_duration, goto_reward
+from .robot import goto_durations, goto_rewards
 from .table import TableModel
+from .validate import check_flag, check_int, check_seed, fail
 
-__all__ = ["BatchSimulator", "BatchResult", "UniformStreams", "MAX_TICKS_PER_DECISION"]
+__all__ = ["BatchSimulator", "BatchResult", "UniformStreams", "MAX_TICKS_PER_DECISION", "MAX_TABLE_SLOTS"]
 
 MAX_TICKS_PER_DECISION = 3  # M6: a GOTO lasts 1 to 3 ticks, every other action 1
+MAX_TABLE_SLOTS = 10**8  # n_envs * n_tables: about 100 bytes each in the state and observation arrays
 _TICK_OF_KIND = np.array([int(tick_of(Kind(k))) for k in range(len(Kind))], dtype=np.int64)
 
 
@@ -101,15 +103,18 @@ class BatchSimulator:
 
     def __init__(self, config: RestaurantConfig, n_envs: int, with_belief: bool = False) -> None:
         self.config = cfg = check_config("BatchSimulator", config)
-        self.n_envs, self.n_robots, self.with_belief = n_envs, 1, with_belief
+        n_envs = check_int("BatchSimulator", "n_envs", n_envs, 1)
+        if n_envs * cfg.n_tables > MAX_TABLE_SLOTS:
+            fail("BatchSimulator", "n_envs", n_envs, f"at most {MAX_TABLE_SLOTS // cfg.n_tables} with n_tables="
+                 f"{cfg.n_tables}: n_envs * n_tables <= {MAX_TABLE_SLOTS} (about 100 bytes each)")
+        self.n_envs, self.n_robots = n_envs, 1
+        self.with_belief = check_flag("BatchSimulator", "with_belief", with_belief)
+        self.started = np.zeros(n_envs, dtype=bool)
         self.model = TableModel(cfg)
         self.tables = TableArrays(self.model)
         n, self.n_sat = cfg.n_tables, cfg.sat_max + 1
         self.places = np.array((cfg.robot_start,) + cfg.table_positions, dtype=np.int64)
-        cells = [tuple(c) for c in self.places]
-        self.here = np.array([[c == t for t in cfg.table_positions] for c in cells])
-        self.duration = np.array([[goto_duration(cfg, c, t) for t in cfg.table_positions] for c in cells])
-        self.travel = np.array([[goto_reward(c, t) for t in cfg.table_positions] for c in cells])
+        self.start_here = (self.places[1:] == self.places[0]).all(axis=1)  # a table at the door's cell
         self.initial = cdf_arrays((self.model.initial_cdf,))
         self.readings_cdf = cdf_arrays(self.model.reading_cdfs)
         self.likelihood = np.array([[self.model.reading_likelihood(z, s) for s in range(self.n_sat)]
@@ -128,7 +133,10 @@ class BatchSimulator:
     def reset(self, rows: np.ndarray, seeds: Sequence[int | None] | None = None) -> None:
         """Start episodes in ``rows`` (M3). A seed re-seeds that env's generator
         (``np.random.default_rng(seed)``, as ``Coordinator.reset``); None carries it on."""
-        rows = np.asarray(rows, dtype=np.int64)
+        rows = self._rows(rows)
+        if seeds is not None and (not isinstance(seeds, Sequence) or len(seeds) != len(rows)):
+            fail("BatchSimulator.reset", "seeds", seeds, f"None or one seed (None or an int >= 0) per row ({len(rows)})")
+        seeds = [check_seed("BatchSimulator.reset", s) for s in seeds] if seeds is not None else None
         for k, b in enumerate(rows):
             seed = None if seeds is None else seeds[k]
             if seed is not None or self.streams.generators[b] is None:
@@ -142,7 +150,18 @@ class BatchSimulator:
         self.readings[rows] = -1
         if self.with_belief:
             self.belief[rows] = self.new_belief
+        self.started[rows] = True
         self._update_mask(rows)
+
+    def _rows(self, rows) -> np.ndarray:
+        """Env indices: distinct ints in [0, n_envs), as an int64 vector."""
+        array = np.asarray(rows)
+        if array.ndim != 1 or not (np.issubdtype(array.dtype, np.integer) or array.size == 0):
+            fail("BatchSimulator", "rows", rows, "a 1-D array of env indices (ints)")
+        array = array.astype(np.int64)
+        if array.size and (array.min() < 0 or array.max() >= self.n_envs or len(np.unique(array)) != len(array)):
+            fail("BatchSimulator", "rows", rows, f"distinct env indices in [0, {self.n_envs - 1}]")
+        return array
 
     def _initial_sats(self, u: np.ndarray) -> np.ndarray:
         cum, values, fallback = self.initial
@@ -151,10 +170,14 @@ class BatchSimulator:
 
     def _update_mask(self, rows: np.ndarray) -> None:
         """M5's legal actions; NOOP always."""
-        here = self.here[self.robot[rows, 0]]
-        legal = self.tables.legal[self.obs_id[rows], here.astype(np.int64)]
+        legal = self.tables.legal[self.obs_id[rows], self._here(rows).astype(np.int64)]
         self.mask[rows, 0] = 1
         self.mask[rows, 1:] = legal.reshape(len(rows), self.config.n_actions - 1)
+
+    def _here(self, rows: np.ndarray) -> np.ndarray:
+        """(m, N): the robot stands at table i's cell (place 1 + i, or the door where a table is)."""
+        place = self.robot[rows, 0]
+        return (place[:, None] == np.arange(1, self.config.n_tables + 1)) | ((place == 0)[:, None] & self.start_here)
 
     def observations(self, b: int) -> list[tuple[int, ...]]:
         """Env b's tables' observed variables, as ``Coordinator.observations``."""
@@ -168,8 +191,14 @@ class BatchSimulator:
     def step(self, actions: np.ndarray, rows: np.ndarray) -> BatchResult:
         """One decision of each env in ``rows`` (``actions[k]`` for env ``rows[k]``), M6-M15."""
         cfg = self.config
-        rows = np.asarray(rows, dtype=np.int64)
-        actions = np.asarray(actions, dtype=np.int64)
+        rows = self._rows(rows)
+        actions = np.asarray(actions)
+        if actions.shape != rows.shape or not (np.issubdtype(actions.dtype, np.integer) or actions.size == 0):
+            fail("BatchSimulator.step", "actions", actions, f"one int action per row: shape {rows.shape}")
+        if not self.started[rows].all():
+            raise RuntimeError(f"BatchSimulator.step: env(s) {rows[~self.started[rows]][:5].tolist()} were never "
+                               "reset: call reset() first")
+        actions = actions.astype(np.int64)
         m = len(rows)
         inside = (actions >= 0) & (actions < cfg.n_actions)
         legal = inside & (self.mask[rows, np.where(inside, actions, 0)] == 1)
@@ -185,7 +214,8 @@ class BatchSimulator:
         goto = np.flatnonzero((act != 0) & (kind == Kind.GOTO))
         place = self.robot[rows, 0]
         ticks = np.ones(m, dtype=np.int64)
-        ticks[goto] = self.duration[place[goto], target[goto]]
+        cells, targets = self.places[place[goto]], self.places[1 + target[goto]]
+        ticks[goto] = goto_durations(cfg, cells, targets)
         table_rewards = np.zeros((m, cfg.n_tables))
         tick_rewards = np.zeros((m, MAX_TICKS_PER_DECISION))
         for k in range(int(ticks.max(initial=1))):
@@ -193,7 +223,7 @@ class BatchSimulator:
             r = self._tick_all(rows[live], codes[live])
             table_rewards[live] += r
             tick_rewards[live, k] = np.cumsum(r, axis=1)[:, -1]
-        bonus = self.travel[place[goto], target[goto]]  # the trip's cost, in its first tick (M7, M11)
+        bonus = goto_rewards(cells, targets)  # the trip's cost, in its first tick (M7, M11)
         table_rewards[goto, target[goto]] += bonus
         tick_rewards[goto, 0] += bonus
         tick_rewards[illegal, 0] += cfg.illegal_reward

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from .config import RestaurantConfig
 from .rewards import travel_reward
 
-__all__ = ["manhattan", "goto_duration", "goto_reward"]
+__all__ = ["manhattan", "goto_duration", "goto_reward", "goto_durations", "goto_rewards"]
 
 Cell = tuple[int, int]
 
@@ -23,3 +25,14 @@ def goto_duration(config: RestaurantConfig, robot: Cell, target: Cell) -> int:
 def goto_reward(robot: Cell, target: Cell) -> float:
     """The target table's reward for the trip, earned once in its first tick (M11, M7)."""
     return travel_reward(manhattan(robot, target))
+
+
+def goto_durations(config: RestaurantConfig, robots: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """:func:`goto_duration` for arrays of cells (..., 2): the same integers, for the batched env."""
+    distance = np.abs(robots - targets).sum(axis=-1)
+    return np.clip(-((-3 * distance) // config.dist_max), 1, 3)
+
+
+def goto_rewards(robots: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """:func:`goto_reward` for arrays of cells (..., 2)."""
+    return travel_reward(np.abs(robots - targets).sum(axis=-1))

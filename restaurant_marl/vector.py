@@ -38,6 +38,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 from gymnasium.spaces import Discrete
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -89,6 +90,7 @@ class WaitingTablesVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        self._check_open()
         self.sim.reset(self._all, self._seeds(seed))
         self._autoreset[:] = False
         return self._observation(), self._info(None, self._all)
@@ -102,7 +104,14 @@ class WaitingTablesVectorEnv(VectorEnv):
             return [check_seed(owner, s) for s in seed]
         fail(owner, "seed", seed, f"None, an int >= 0, or a list of {self.num_envs} of them")
 
+    def _check_open(self) -> None:
+        if getattr(self, "closed", False):
+            raise ClosedEnvironmentError("WaitingTablesVectorEnv: the env is closed")
+
     def step(self, actions):
+        self._check_open()
+        if not self.sim.started.all():
+            raise ResetNeeded("WaitingTablesVectorEnv: call reset() before step()")
         actions = self._actions(actions)
         fresh = np.flatnonzero(self._autoreset)
         live = np.flatnonzero(~self._autoreset)

@@ -246,3 +246,19 @@ def test_ray_flags_are_checked_before_any_work(tmp_path, capsys, monkeypatch):
     assert cli.main(["sweep", str(grid), "--out", str(tmp_path / "b"), "--backend", "ray"]) == 1
     assert 'pip install ".[ray]"' in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+@pytest.mark.ray
+def test_evaluate_on_ray_gives_the_rows_of_processes(tmp_path):
+    """evaluate is the one-scenario case of the same machinery: --backend ray there too."""
+    pytest.importorskip("ray")
+    import csv
+
+    def rows_of(folder):
+        with open(folder / "episodes.csv") as f:
+            return [{k: v for k, v in row.items() if k != "mean_decision_seconds"} for row in csv.DictReader(f)]
+
+    argv = ["evaluate", "--tables", "2", "--policies", "fcfs,mtp:horizon=3", "--episodes", "3", "--quiet"]
+    assert cli.main([*argv, "--workers", "2", "--out", str(tmp_path / "p")]) == 0
+    assert cli.main([*argv, "--workers", "2", "--backend", "ray", "--out", str(tmp_path / "r")]) == 0
+    assert rows_of(tmp_path / "p") == rows_of(tmp_path / "r")

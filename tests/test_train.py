@@ -35,8 +35,11 @@ def test_sb3_policy_refuses_a_missing_model(tmp_path):
     with pytest.raises(ValueError, match="path"):
         policies.make("sb3", path=str(tmp_path / "none.zip"))
     (tmp_path / "model.zip").write_bytes(b"not a model")
-    with pytest.raises(ValueError, match="model.json"):
+    with pytest.raises(ValueError, match="sb3.path"):
         policies.make("sb3", path=str(tmp_path / "model.zip"))
+    (tmp_path / "model.json").unlink(missing_ok=True)
+    with pytest.raises(ValueError, match="model.json"):
+        policies.make("sb3", path=_fake_model(tmp_path, drop=("everything",)))
 
 
 # -- with sb3-contrib and torch ------------------------------------------------------------------
@@ -154,3 +157,44 @@ def test_training_env_rewards_and_seeds():
                 last, _ = env.reset()
             np.testing.assert_array_equal(obs[i], last)
     assert ended >= 4
+
+
+def _fake_model(folder, drop=(), **changes):
+    """A zip with SB3's 'data' entry and a model.json beside it: valid unless changed; ``drop``
+    removes keys, ("everything",) writes no model.json."""
+    import zipfile
+
+    with zipfile.ZipFile(folder / "model.zip", "w") as z:
+        z.writestr("data", "{}")
+    size = 26 + 3 * 6  # the default restaurant's flat observation with the belief
+    meta = {"version": 1, "algorithm": "MaskablePPO", "obs_mode": "flat", "include_belief": True,
+            "config": RestaurantConfig().to_dict(), "obs_mean": [0.0] * size, "obs_var": [1.0] * size,
+            "clip_obs": 10.0, "epsilon": 1e-8, **changes}
+    if drop != ("everything",):
+        (folder / "model.json").write_text(json.dumps({k: v for k, v in meta.items() if k not in drop}))
+    return str(folder / "model.zip")
+
+
+def test_sb3_policy_accepts_a_valid_sidecar(tmp_path):
+    assert policies.make("sb3", RestaurantConfig(), path=_fake_model(tmp_path)).meta["clip_obs"] == 10.0
+
+
+@pytest.mark.parametrize("changes", [{"clip_obs": -10}, {"clip_obs": float("inf")}, {"include_belief": "false"},
+                                     {"obs_mean": None}, {"obs_mean": 0.0}, {"obs_var": [-1.0] * 44},
+                                     {"epsilon": 0}, {"version": 99}, {"algorithm": "DQN"}, {"obs_mode": "dict"},
+                                     {"config": "x"}, {"obs_mean": [[0.0]] * 44}, {"obs_mean": [float("nan")] * 44}])
+def test_sb3_policy_refuses_a_bad_sidecar_when_built(changes, tmp_path):
+    with pytest.raises(ValueError, match="model.json"):
+        policies.make("sb3", RestaurantConfig(), path=_fake_model(tmp_path, **changes))
+
+
+def test_sb3_policy_refuses_a_sidecar_without_its_config(tmp_path):
+    with pytest.raises(ValueError, match="model.json"):
+        policies.make("sb3", RestaurantConfig(), path=_fake_model(tmp_path, drop=("config",)))
+
+
+@pytest.mark.parametrize("content", [b"random bytes", b""])
+def test_sb3_policy_refuses_a_file_that_is_no_model_when_built(content, tmp_path):
+    (tmp_path / "model.zip").write_bytes(content)
+    with pytest.raises(ValueError, match="sb3.path"):
+        policies.make("sb3", path=str(tmp_path / "model.zip"))

@@ -286,3 +286,50 @@ def test_steps_like_gymnasiums_sync_vector_env_in_both_autoreset_modes(mode):
             np.testing.assert_array_equal(ib["final_obs"][done], np.stack(is_["final_obs"][done]))
             np.testing.assert_array_equal(ib["final_info"]["tick"][done], is_["final_info"]["tick"][done])
     assert mode == gymnasium.vector.AutoresetMode.NEXT_STEP or ends > 0
+
+
+def test_step_before_reset_and_after_close_are_refused():
+    venv = WaitingTablesVectorEnv(2)
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        venv.step(np.zeros(2, dtype=np.int64))
+    venv.reset(seed=0)
+    venv.close()
+    with pytest.raises(gymnasium.error.ClosedEnvironmentError):
+        venv.step(np.zeros(2, dtype=np.int64))
+
+
+@pytest.mark.parametrize("call", [
+    lambda sim: sim.reset([0, 5]), lambda sim: sim.reset([1, 1]), lambda sim: sim.reset([-1]),
+    lambda sim: sim.reset([0.5]), lambda sim: sim.reset([0, 1], seeds=[1]), lambda sim: sim.reset([0], seeds=[-3]),
+    lambda sim: sim.step(np.array([0, 0]), np.array([0])), lambda sim: sim.step(np.array([0.5]), np.array([0])),
+])
+def test_the_batch_simulator_refuses_bad_rows_seeds_and_actions(call):
+    sim = BatchSimulator(RestaurantConfig(), 4)
+    sim.reset(np.arange(4))
+    with pytest.raises(ValueError, match="rows|seeds|seed|actions"):
+        call(sim)
+
+
+def test_the_batch_simulator_refuses_a_step_of_an_env_never_reset_and_bad_sizes():
+    sim = BatchSimulator(RestaurantConfig(), 3)
+    sim.reset(np.array([0, 1]))
+    with pytest.raises(RuntimeError, match="never reset"):
+        sim.step(np.array([0]), np.array([2]))
+    for n_envs in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="n_envs"):
+            BatchSimulator(RestaurantConfig(), n_envs)
+    with pytest.raises(ValueError, match="n_envs"):
+        BatchSimulator(RestaurantConfig(n_tables=10_000, grid=(101, 101)), 100_000)
+
+
+def test_travel_in_arrays_is_the_scalar_rule():
+    """M6 and M11's trip: robot.goto_durations / goto_rewards equal goto_duration / goto_reward."""
+    from restaurant_marl.robot import goto_duration, goto_durations, goto_reward, goto_rewards
+
+    config = RestaurantConfig(n_tables=5, grid=(7, 4))
+    cells = np.array([(x, y) for x in range(7) for y in range(4)])
+    for target in config.table_positions:
+        targets = np.broadcast_to(np.array(target), cells.shape)
+        assert goto_durations(config, cells, targets).tolist() == [goto_duration(config, tuple(c), target)
+                                                                     for c in cells]
+        assert goto_rewards(cells, targets).tolist() == [goto_reward(tuple(c), target) for c in cells]

@@ -2,7 +2,7 @@
 
     restaurant-marl evaluate [--tables N] [--config scenario.toml] [--policies SPEC,SPEC,...] [--episodes E]
                              [--seed S] [--horizon H] [--time-budget SECONDS] [--discount G] [--workers W]
-                             [--out DIR] [--trace] [--quiet]
+                             [--backend processes|ray] [--ray-address ADDR] [--out DIR] [--trace] [--quiet]
     restaurant-marl render --policy SPEC [--seed S] [--tables N] [--config scenario.toml] [--horizon H]
                            [--time-budget SECONDS] [--fps F] [--max-frames M] --out episode.gif
     restaurant-marl train [--tables N] [--config scenario.toml] [--steps S] [--seed S] [--episodes E]
@@ -65,6 +65,7 @@ class EvaluateRun:
     out: Path
     trace: bool
     quiet: bool
+    backend: Any = None  # policies.lab.backends: where the episodes run
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="processes (default and at most: the usable cores); results are identical")
     e.add_argument("--out", default="results", help="output folder (default ./results); files of earlier "
                                                      "runs that this run does not write are removed")
+    _backend_args(e)
     e.add_argument("--trace", action="store_true", help="also write trace.csv, one row per decision")
     e.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     r = sub.add_parser("render", help="draw one episode of a policy as a GIF")
@@ -135,12 +137,9 @@ def _parser() -> argparse.ArgumentParser:
     w.set_defaults(command_parser=w)
     w.add_argument("grid", help="the grid file (TOML: [scenario] fields, [run] policies, seeds, discount)")
     w.add_argument("--out", required=True, help="output folder: results.sqlite is created or resumed there")
-    w.add_argument("--backend", choices=BACKENDS, default="processes",
-                   help="processes on this machine (default) or ray (the [ray] extra)")
     w.add_argument("--workers", type=int, default=None,
                    help="episodes in parallel (default: this machine's usable cores)")
-    w.add_argument("--ray-address", default=None,
-                   help="join this Ray cluster (e.g. ray://head:10001) instead of starting a local Ray")
+    _backend_args(w)
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     o = sub.add_parser("report", help="print a sweep's tables and write DIR/report.png")
     o.set_defaults(command_parser=o)
@@ -149,6 +148,27 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(command_parser=p)
     _config_args(p)
     return parser
+
+
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=BACKENDS, default="processes",
+                   help="processes on this machine (default) or ray (the [ray] extra); the results are the same")
+    p.add_argument("--ray-address", default=None,
+                   help="with --backend ray: join this Ray cluster (HOST:6379) instead of starting a local Ray")
+
+
+def _backend(args: argparse.Namespace):
+    """The backend of ``--backend``, ``--workers`` and ``--ray-address``, checked (Ray importable,
+    authentication on) before any work."""
+    from .backends import make_backend
+
+    if args.ray_address is not None and args.backend != "ray":
+        raise UsageError("--ray-address needs --backend ray")
+    workers = args.workers if args.backend == "ray" else _capped(args.workers)
+    try:
+        return make_backend(args.backend, workers, args.ray_address)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
 
 
 def _config_args(p: argparse.ArgumentParser) -> None:
@@ -172,8 +192,9 @@ def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
     specs = _specs(parse_specs, args.policies)
     params = {spec.label: _built(spec, config, defaults) for spec in specs}
     _horizon(args.horizon)
-    return EvaluateRun(config, list(params), params, args.episodes, args.seed, args.discount, _capped(args.workers),
-                       Path(args.out), args.trace, args.quiet)
+    backend = _backend(args)
+    return EvaluateRun(config, list(params), params, args.episodes, args.seed, args.discount, backend.workers,
+                       Path(args.out), args.trace, args.quiet, backend)
 
 
 def _validated_train(args: argparse.Namespace):
@@ -185,6 +206,8 @@ def _validated_train(args: argparse.Namespace):
     _at_least("--workers", args.workers, 1)
     if not 0 < args.discount <= 1:
         raise UsageError(f"--discount {args.discount} must be in (0, 1]")
+    if not args.out.strip():
+        raise UsageError("--out is empty: give the output folder")
     config = _config(args)
     try:
         from . import train
@@ -290,7 +313,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     folder = prepare_output_dir(run.out, EVALUATE_OUTPUTS)
     with OutputLock(folder):
         results = ev.evaluate(run.config, run.names, run.episodes, run.seed, run.discount, run.params, run.workers,
-                              run.trace, progress=_progress(len(run.names) * run.episodes, run.quiet))
+                              run.trace, progress=_progress(len(run.names) * run.episodes, run.quiet),
+                              backend=run.backend)
         content = report.make_report(run.config, run.episodes, run.seed, run.discount, run.params, results, run.names)
         written = write_all(folder, _writers(content, results, run.trace))
         remove_stale(folder, EVALUATE_OUTPUTS, written)
@@ -320,36 +344,32 @@ def cmd_train(args: argparse.Namespace) -> int:
             outcome = train.train(run)
         except KeyboardInterrupt:
             kept = folder / "checkpoint.zip"
-            print(f"interrupted; the last checkpoint is {kept}" if kept.exists() else "interrupted", file=sys.stderr)
+            if kept.exists():
+                print(f"the last checkpoint is {kept}", file=sys.stderr)
             raise
     if not run.quiet:
         final = outcome["report"]
         seconds = outcome["train"]["training_seconds"]
-        print(f"trained {run.steps} steps in {seconds:.0f} s; held-out seeds 0..{run.episodes - 1}:")
+        steps = outcome["train"]["steps_trained"]
+        print(f"trained {steps} steps (--steps {run.steps}, in whole rollouts) in {seconds:.0f} s; held-out seeds "
+              f"0..{run.episodes - 1}:")
         print(report.format_table(final["policies"], final["paired_differences"], run.discount))
         print(f"wrote {', '.join(str(folder / name) for name in train.TRAIN_OUTPUTS)}")
     return 0
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .backends import make_backend
     from .grid import GridError, load_grid
     from .sweep import run_sweep
 
     if args.workers is None:
         args.workers = _usable_cores()
     _at_least("--workers", args.workers, 1)
-    if args.ray_address is not None and args.backend != "ray":
-        raise UsageError("--ray-address needs --backend ray")
     try:
         grid = load_grid(args.grid)
     except GridError as err:
         raise UsageError(str(err)) from None
-    workers = args.workers if args.backend == "ray" else _capped(args.workers)
-    try:
-        backend = make_backend(args.backend, workers, args.ray_address)
-    except ValueError as err:
-        raise UsageError(str(err)) from None
+    backend = _backend(args)
     folder = prepare_output_dir(Path(args.out), ("results.sqlite", "report.png"))
     with OutputLock(folder):
         try:

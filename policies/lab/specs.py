@@ -34,7 +34,9 @@ def parse_spec(text: str) -> PolicySpec:
     params: dict[str, Any] = {}
     for item in items:
         key, equals, value = (part.strip() for part in item.partition("="))
-        if not equals or not key.isidentifier() or not value:
+        if equals and key.isidentifier() and not value:
+            raise ValueError(f"policy spec {label!r}: {key}= has no value")
+        if not equals or not key.isidentifier():
             raise ValueError(f"policy spec {label!r}: {item!r} is not key=value (a parameter name, '=', a value)")
         if key in params:
             raise ValueError(f"policy spec {label!r} gives {key} more than once")
