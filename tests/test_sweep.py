@@ -81,6 +81,10 @@ def test_a_grid_is_the_product_of_its_lists():
     ({"scenario": {}}, "[run]"),
     ({"scenario": {}, "run": {"policies": ["fcfs"], "seeds": 2}, "extra": {}}, "extra"),
     ({"scenario": {"enable_ask": True}, "run": {"policies": ["optimal"], "seeds": 2}}, "optimal"),
+    ({"scenario": {}, "run": {"policies": ["fcfs,random"], "seeds": 2}}, "one spec per item"),
+    ({"scenario": {}, "run": {"policies": ["fcfs"], "seeds": [2**63 - 1, 2]}}, "seeds"),
+    ({"scenario": {f: list(range(1, 11)) for f in ("n_tables", "sat_max", "penalty_time_cap", "max_ticks", "time_max")},
+      "run": {"policies": ["fcfs"], "seeds": 10}}, "at most 10000 scenarios"),
 ])
 def test_a_bad_grid_is_refused_with_the_field_named(document, named):
     with pytest.raises(GridError, match=named.replace("[", r"\[").replace("]", r"\]")):
@@ -163,8 +167,9 @@ def test_a_driver_killed_midway_and_rerun_ends_with_one_row_per_task(tmp_path):
         if (out / DB_NAME).exists() and len(rows(out)) >= 10:
             break
     assert driver.poll() is None, "the sweep ended before it could be killed: make the grid bigger"
-    os.killpg(driver.pid, signal.SIGKILL)  # the driver and its workers, mid-sweep
+    os.kill(driver.pid, signal.SIGKILL)  # the driver alone, mid-sweep: its workers notice and exit
     driver.wait()
+    time.sleep(2)  # the workers' guard polls every 0.5 s; an orphan would hold the folder's lock
     partial = len(rows(out))
     assert 10 <= partial < 48
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)
@@ -262,3 +267,49 @@ def test_evaluate_on_ray_gives_the_rows_of_processes(tmp_path):
     assert cli.main([*argv, "--workers", "2", "--out", str(tmp_path / "p")]) == 0
     assert cli.main([*argv, "--workers", "2", "--backend", "ray", "--out", str(tmp_path / "r")]) == 0
     assert rows_of(tmp_path / "p") == rows_of(tmp_path / "r")
+
+
+def test_the_report_follows_the_grids_order_and_names_every_scenario_apart(tmp_path, capsys):
+    """Scenarios in the grid's order (not the database's text order); a fixed field changed between
+    two grids joins the headings, so no two scenarios share one."""
+    first = {"scenario": {"n_tables": [2, 3, 12], "max_ticks": 12}, "run": {"policies": ["fcfs"], "seeds": 2}}
+    run_sweep(parse_grid(first), tmp_path, SerialBackend())
+    second = {"scenario": {"n_tables": [2], "max_ticks": 12, "enable_ask": True}, "run": {"policies": ["fcfs"], "seeds": 2}}
+    run_sweep(parse_grid(second), tmp_path, SerialBackend())
+    assert cli.main(["report", str(tmp_path)]) == 0
+    headings = [line for line in capsys.readouterr().out.splitlines() if line.startswith("==")]
+    assert headings == ["== n_tables=2, enable_ask=false ==", "== n_tables=3, enable_ask=false ==",
+                        "== n_tables=12, enable_ask=false ==", "== n_tables=2, enable_ask=true =="]
+
+
+@pytest.mark.parametrize("content", [b"not a database at all", b""])
+def test_a_results_file_that_is_no_sweep_database_is_refused(content, tmp_path, capsys):
+    grid = write_grid(tmp_path / "g.toml", """
+        [run]
+        policies = ["fcfs"]
+        seeds = 2
+    """)
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / DB_NAME).write_bytes(content)
+    if content:
+        assert cli.main(["sweep", str(grid), "--out", str(tmp_path / "out")]) == 2
+        assert "not a sweep's results database" in capsys.readouterr().err
+    assert cli.main(["report", str(tmp_path / "out")]) == 2
+    assert "not a sweep's results database" in capsys.readouterr().err
+    assert (tmp_path / "out" / DB_NAME).read_bytes() == content  # report only reads
+
+
+def test_an_empty_out_and_an_unreachable_ray_address_are_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    grid = write_grid(tmp_path / "g.toml", """
+        [run]
+        policies = ["fcfs"]
+        seeds = 2
+    """)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["sweep", str(grid), "--out", ""]) == 2
+    assert "--out is empty" in capsys.readouterr().err
+    assert not (tmp_path / DB_NAME).exists()
+    pytest.importorskip("ray")
+    assert cli.main(["sweep", str(grid), "--out", "x", "--backend", "ray", "--ray-address", "127.0.0.1:1"]) == 2
+    assert "nothing answers" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import socket
+import threading
+import time
 import traceback
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
@@ -70,6 +73,17 @@ class SerialBackend:
             yield attempt(index, task)
 
 
+def _orphan_guard(parent: int) -> None:
+    """In a pool worker: exit when the driver is gone (killed with SIGKILL, it cannot stop its
+    pool), so no orphan keeps running episodes or holds the output folder's lock."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="orphan-guard").start()
+
+
 class ProcessBackend:
     """A pool of ``workers`` processes on this machine, rebuilt when a worker dies; or the given
     ``executor`` (used as is, never rebuilt)."""
@@ -79,7 +93,8 @@ class ProcessBackend:
         self.context = multiprocessing.get_context(start_method) if start_method else None
 
     def _pool(self) -> Executor:
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=self.context)
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=self.context, initializer=_orphan_guard,
+                                   initargs=(os.getpid(),))
 
     def run(self, tasks: Iterable[Task]) -> Iterator[Outcome]:
         stream = enumerate(tasks)
@@ -138,6 +153,8 @@ class RayBackend:
     def __init__(self, workers: int, address: str | None = None) -> None:
         self.workers, self.address = workers, address
         self.ray = _import_ray()
+        if address is not None:
+            _check_reachable(address)
 
     def run(self, tasks: Iterable[Task]) -> Iterator[Outcome]:
         ray = self.ray
@@ -146,8 +163,9 @@ class RayBackend:
             os.environ.setdefault("RAY_AUTH_MODE", "token")  # the default from 2.61, stated
             if self.address:
                 ray.init(address=self.address, log_to_driver=False)
-            else:
-                ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False)
+            else:  # this machine only: no dashboard, and Ray's ports on the loopback address
+                ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False,
+                         _node_ip_address="127.0.0.1")
         remote = ray.remote(num_cpus=1, max_retries=MAX_TRIES)(attempt)
         stream = enumerate(tasks)
         pending: dict = {}
@@ -172,6 +190,21 @@ class RayBackend:
                 ray.cancel(ref, force=True)
             if started:
                 ray.shutdown()
+
+
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Refuse, before any work, a Ray address nothing answers on (ray.init would wait minutes)."""
+    host, _, port = address.rpartition(":")
+    if address == "auto":
+        return
+    if not host or not port.isdigit() or host.startswith("ray://"):
+        raise ValueError(f"--ray-address {address} is invalid: allowed HOST:PORT of the cluster's head (its GCS "
+                         "port, 6379 by default), or auto")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as err:
+        raise ValueError(f"--ray-address {address}: nothing answers there ({err.strerror or err}); is the head "
+                         "started (`ray start --head`), and is this host allowed through its firewall?") from None
 
 
 def _import_ray():

@@ -369,12 +369,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         grid = load_grid(args.grid)
     except GridError as err:
         raise UsageError(str(err)) from None
+    if not args.out.strip():
+        raise UsageError("--out is empty: give the output folder")
     backend = _backend(args)
     folder = prepare_output_dir(Path(args.out), ("results.sqlite", "report.png"))
     with OutputLock(folder):
         try:
             counts = run_sweep(grid, folder, backend, progress=not args.quiet and sys.stderr.isatty())
-        except ValueError as err:  # the database holds another discount
+        except ValueError as err:  # not a sweep's database, or one of another discount: before any episode
             raise UsageError(str(err)) from None
     print(f"{counts['tasks']} episodes in the grid: {counts['skipped']} already done, {counts['ok']} run now, "
           f"{counts['failed']} failed; `restaurant-marl report {folder}` tabulates them")
@@ -382,13 +384,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from .store import DB_NAME
+    from .store import StoreError
     from .sweep import format_report, load_report, plot_report
 
     folder = Path(args.folder)
-    if not (folder / DB_NAME).is_file():
-        raise UsageError(f"{folder} holds no {DB_NAME}: give a sweep's --out folder")
-    content = load_report(folder)
+    try:
+        content = load_report(folder)
+    except StoreError as err:
+        raise UsageError(str(err)) from None
     print(format_report(content))
     if content["episodes"]:
         written = write_all(folder, {"report.png": lambda path: plot_report(path, content, folder)})

@@ -19,6 +19,7 @@ or policy is a :class:`GridError` naming it, never a failure halfway through a s
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,10 +29,12 @@ from restaurant_marl import RestaurantConfig
 from .scenario import ScenarioError, read_toml
 from .specs import parse_specs
 
-__all__ = ["Grid", "GridError", "load_grid", "parse_grid", "SEQUENCE_FIELDS", "MAX_TASKS"]
+__all__ = ["Grid", "GridError", "load_grid", "parse_grid", "SEQUENCE_FIELDS", "MAX_TASKS", "MAX_SCENARIOS"]
 
 SEQUENCE_FIELDS = ("grid", "robot_start", "table_positions", "penalty_bases", "initial_satisfaction")
 MAX_TASKS = 10_000_000  # a grid that expands past this is a typo, not a study
+MAX_SCENARIOS = 10_000  # each is built, and every policy built in it, before the sweep starts
+MAX_SEED = 2**63 - 1  # SQLite's INTEGER
 _RUN_KEYS = ("policies", "seeds", "discount")
 
 
@@ -79,14 +82,16 @@ def parse_grid(document: dict[str, Any], source: str = "grid") -> Grid:
     unknown = sorted(set(run) - set(_RUN_KEYS))
     if unknown:
         raise GridError(f"{source}: [run] has unknown key(s) {unknown}; allowed {list(_RUN_KEYS)}")
+    n_scenarios = math.prod(len(v) for v in swept.values())
+    n_policies = len(run["policies"]) if isinstance(run.get("policies"), list) else 1
+    if n_scenarios > MAX_SCENARIOS or n_scenarios * n_policies * len(seeds) > MAX_TASKS:  # counted before building
+        raise GridError(f"{source}: {n_scenarios} scenarios x {n_policies} policies x {len(seeds)} seeds: at most "
+                        f"{MAX_SCENARIOS} scenarios and {MAX_TASKS} episodes")
     points = [dict(zip(swept, values)) for values in itertools.product(*swept.values())]
     scenarios = [_config(source, {**fixed, **point}) for point in points]
-    specs, params = _policies(source, run.get("policies"), scenarios, discount)
-    grid = Grid(tuple(scenarios), {k: tuple(v) for k, v in swept.items()}, tuple(points), specs, params, seeds,
+    specs, params = _policies(source, run.get("policies"), scenarios, points, discount)
+    return Grid(tuple(scenarios), {k: tuple(v) for k, v in swept.items()}, tuple(points), specs, params, seeds,
                 discount)
-    if grid.n_tasks > MAX_TASKS:
-        raise GridError(f"{source}: {grid.n_tasks} episodes (scenarios x policies x seeds); at most {MAX_TASKS}")
-    return grid
 
 
 def _axes(source: str, scenario: dict[str, Any]) -> tuple[dict[str, list], dict[str, Any]]:
@@ -124,13 +129,13 @@ def _seeds(source: str, value: Any) -> range:
     def whole(v: Any) -> bool:
         return isinstance(v, int) and not isinstance(v, bool)
 
-    if whole(value) and value >= 1:
+    if whole(value) and 1 <= value <= MAX_SEED:
         return range(value)
     if isinstance(value, list) and len(value) == 2 and all(whole(v) for v in value) and value[0] >= 0 \
-            and value[1] >= 1:
+            and value[1] >= 1 and value[0] + value[1] - 1 <= MAX_SEED:
         return range(value[0], value[0] + value[1])
     raise GridError(f"{source}: [run] seeds = {value!r} is invalid: allowed a count N >= 1 (seeds 0..N-1) or "
-                    "[start, count] with start >= 0 and count >= 1")
+                    f"[start, count] with start >= 0, count >= 1 and start + count - 1 <= {MAX_SEED}")
 
 
 def _discount(source: str, run: dict[str, Any]) -> float:
@@ -140,12 +145,12 @@ def _discount(source: str, run: dict[str, Any]) -> float:
     return float(value)
 
 
-def _policies(source: str, value: Any, scenarios: list[RestaurantConfig],
+def _policies(source: str, value: Any, scenarios: list[RestaurantConfig], points: list[dict[str, Any]],
               discount: float) -> tuple[tuple[str, ...], dict[str, dict[str, Any]]]:
     """The specs, each built once in every scenario (a planner refuses some configs: ASK, size)."""
-    if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+    if not isinstance(value, list) or not value or not all(isinstance(v, str) and "," not in v for v in value):
         raise GridError(f"{source}: [run] policies = {value!r} is invalid: allowed a non-empty list of policy "
-                        "specs such as [\"fcfs\", \"mtp:horizon=6\"]")
+                        "specs such as [\"fcfs\", \"mtp:horizon=6\"], one spec per item (no commas)")
     try:
         specs = parse_specs(",".join(value))
     except ValueError as err:
@@ -155,11 +160,11 @@ def _policies(source: str, value: Any, scenarios: list[RestaurantConfig],
         accepted = policies.available(scenarios[0]).get(spec.name, {"parameters": {}})["parameters"]
         built = {"discount": discount} if "discount" in accepted else {}
         built.update(spec.params)
-        for config in scenarios:
+        for config, point in zip(scenarios, points):
             try:
                 policies.make(spec.name, config, **built)
             except (ValueError, TypeError) as err:
-                raise GridError(f"{source}: [run] policy {spec.label!r} in the scenario with n_tables="
-                                f"{config.n_tables}: {err}") from None
+                where = ", ".join(f"{k}={v!r}" for k, v in point.items()) or "the one scenario"
+                raise GridError(f"{source}: [run] policy {spec.label!r} in the scenario {where}: {err}") from None
         params[spec.label] = built
     return tuple(params), params

@@ -18,7 +18,8 @@ Schema (``episodes``, unique on ``scenario, policy, seed``):
 | finished_at | TEXT | UTC, ISO 8601 |
 
 The ``meta`` table holds the discount (one per database: a return's meaning depends on it), the
-fields the grids swept (the report's axes) and their policy specs in the grids' order.
+fields the grids swept (the report's axes), and their policy specs and scenarios in the grids'
+order.
 The database runs in WAL mode and every episode is one transaction, so a killed run loses at
 most the episodes still in flight; a rerun skips every ``'ok'`` row and runs the rest, failed
 ones included, replacing their row: one row per (scenario, policy, seed), whatever happened.
@@ -36,7 +37,7 @@ from restaurant_marl import RestaurantConfig, __version__
 
 from .backends import Outcome
 
-__all__ = ["Store", "scenario_key", "DB_NAME", "COLUMNS"]
+__all__ = ["Store", "StoreError", "scenario_key", "DB_NAME", "COLUMNS"]
 
 DB_NAME = "results.sqlite"
 COLUMNS = ("scenario", "policy", "seed", "status", "discounted_return", "return", "ticks", "decisions",
@@ -60,17 +61,34 @@ def scenario_key(config: RestaurantConfig) -> str:
     return json.dumps(config.to_dict(), sort_keys=True, separators=(",", ":"))
 
 
-class Store:
-    """The results database of one output folder."""
+class StoreError(ValueError):
+    """A results.sqlite that is not a sweep's database."""
 
-    def __init__(self, folder: str | Path) -> None:
-        Path(folder).mkdir(parents=True, exist_ok=True)
+
+class Store:
+    """The results database of one output folder; ``create=False`` only reads one that exists."""
+
+    def __init__(self, folder: str | Path, create: bool = True) -> None:
         self.path = Path(folder) / DB_NAME
-        self.db = sqlite3.connect(self.path, timeout=60)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=NORMAL")  # with WAL: a commit survives a killed process
-        with self.db:
-            self.db.executescript(_SCHEMA)
+        if create:
+            Path(folder).mkdir(parents=True, exist_ok=True)
+        elif not self.path.is_file():
+            raise StoreError(f"{Path(folder)} holds no {DB_NAME}: give a sweep's --out folder")
+        try:
+            self.db = sqlite3.connect(self.path if create else f"{self.path.as_uri()}?mode=ro", timeout=60,
+                                      uri=not create)
+            if create:
+                self.db.execute("PRAGMA journal_mode=WAL")
+                self.db.execute("PRAGMA synchronous=NORMAL")  # with WAL: a commit survives a killed process
+                with self.db:
+                    self.db.executescript(_SCHEMA)
+            found = {row[1] for row in self.db.execute("PRAGMA table_info(episodes)")}
+        except sqlite3.DatabaseError as err:
+            raise StoreError(f"{self.path} is not a sweep's results database ({err})") from None
+        if not set(COLUMNS) <= found:
+            self.db.close()
+            raise StoreError(f"{self.path} is not a sweep's results database (its episodes table lacks "
+                             f"{sorted(set(COLUMNS) - found)}); choose another --out")
 
     def close(self) -> None:
         self.db.close()
@@ -90,21 +108,27 @@ class Store:
             raise ValueError(f"{self.path} holds returns discounted by {stored}; this grid's discount is {discount}: "
                              "use another --out, or the same discount")
 
-    def add_grid(self, swept: list[str], specs: list[str]) -> None:
-        """Remember the fields grids swept (the report's axes) and their policies, in their order."""
-        for key, values in (("swept", swept), ("policies", specs)):
+    def add_grid(self, swept: list[str], specs: list[str], scenarios: list[str]) -> None:
+        """Remember the fields grids swept (the report's axes), their policies and scenarios, in order."""
+        for key, values in (("swept", swept), ("policies", specs), ("scenarios", scenarios)):
             known = self.listed(key)
             merged = known + [v for v in values if v not in known]
             with self.db:
                 self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, json.dumps(merged)))
 
     def listed(self, key: str) -> list[str]:
-        """A list kept in ``meta`` ('swept' or 'policies'), empty if none."""
-        row = self.db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        """A list kept in ``meta`` ('swept', 'policies' or 'scenarios'), empty if none."""
+        try:
+            row = self.db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        except sqlite3.OperationalError:  # a read-only database of an older layout
+            return []
         return [] if row is None else json.loads(row[0])
 
     def discount(self) -> float | None:
-        row = self.db.execute("SELECT value FROM meta WHERE key = 'discount'").fetchone()
+        try:
+            row = self.db.execute("SELECT value FROM meta WHERE key = 'discount'").fetchone()
+        except sqlite3.OperationalError:
+            return None
         return None if row is None else float(row[0])
 
     def finished(self) -> set[tuple[str, str, int]]:

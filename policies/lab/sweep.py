@@ -45,7 +45,7 @@ def run_sweep(grid: Grid, folder: Path, backend, on_outcome: Callable[[Outcome],
     """Run what the database lacks; returns the counts (tasks, skipped, ok, failed)."""
     with Store(folder) as store:
         store.claim_discount(grid.discount)
-        store.add_grid(list(grid.swept), list(grid.policies))
+        store.add_grid(list(grid.swept), list(grid.policies), [scenario_key(c) for c in grid.scenarios])
         finished = store.finished()
         keys = {scenario_key(c) for c in grid.scenarios}
         skipped = sum(1 for k, p, s in finished if k in keys and p in grid.params and s in grid.seeds)
@@ -77,26 +77,41 @@ def _bar(total: int):
 def load_report(folder: Path) -> dict[str, Any]:
     """Per scenario: its config, swept values, the policies' statistics, and paired differences
     to the best policy; plus the failed episodes."""
-    with Store(folder) as store:
+    with Store(folder, create=False) as store:
         rows = list(store.rows())
-        discount, swept, order = store.discount(), store.listed("swept"), store.listed("policies")
+        discount, swept = store.discount(), store.listed("swept")
+        order, scenario_order = store.listed("policies"), store.listed("scenarios")
     rank = {p: k for k, p in enumerate(order)}
-    rows.sort(key=lambda r: rank.get(r["policy"], len(rank)))  # stable: the grid's policy order
+    where = {key: k for k, key in enumerate(scenario_order)}
+    rows.sort(key=lambda r: (where.get(r["scenario"], len(where)), rank.get(r["policy"], len(rank))))  # the grids'
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] == "failed"]
     configs = {key: json.loads(key) for key in dict.fromkeys(r["scenario"] for r in rows)}
     varying = [f for f in swept if f in _varying(list(configs.values()))]
+    shown = varying + _distinguishing(list(configs.values()), varying)
     scenarios = []
     for key, config in configs.items():
         mine = [r for r in ok if r["scenario"] == key]
         stats = ev.summarize(mine)
         best = max(stats, key=lambda p: stats[p]["discounted_return"]["mean"]) if stats else None
         diffs = {f"{p} - {best}": ev.paired_difference(mine, p, best) for p in stats if p != best}
-        scenarios.append({"config": config, "point": {f: config[f] for f in varying}, "policies": stats,
+        scenarios.append({"key": key, "config": config, "point": {f: config[f] for f in shown}, "policies": stats,
                           "best": best, "paired_differences": diffs,
                           "failed": sum(1 for r in failed if r["scenario"] == key)})
+    points = {s["key"]: s["point"] for s in scenarios}
     return {"discount": discount, "varying": varying, "scenarios": scenarios, "episodes": len(ok),
-            "failed": [{k: r[k] for k in ("scenario", "policy", "seed", "error")} for r in failed]}
+            "failed": [{"point": points.get(r["scenario"], {}), **{k: r[k] for k in ("policy", "seed", "error")}}
+                       for r in failed]}
+
+
+def _distinguishing(configs: list[dict[str, Any]], swept: list[str]) -> list[str]:
+    """Fields beyond the swept ones that tell apart scenarios with the same swept values (a fixed
+    value changed between two grids), so no two scenarios share a heading."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for c in configs:
+        groups.setdefault(json.dumps([c[f] for f in swept]), []).append(c)
+    fields = [f for f in (configs[0] if configs else {}) if f not in swept]
+    return [f for f in fields if any(any(c[f] != g[0][f] for c in g) for g in groups.values())]
 
 
 def _varying(configs: list[dict[str, Any]]) -> list[str]:
@@ -111,18 +126,25 @@ def format_report(content: dict[str, Any]) -> str:
         return "no episodes in the database yet"
     lines = []
     for scenario in content["scenarios"]:
-        point = ", ".join(f"{k}={v}" for k, v in scenario["point"].items()) or "the one scenario"
+        point = _heading(scenario["point"])
         failed = f", {scenario['failed']} failed" if scenario["failed"] else ""
         lines.append(f"\n== {point}{failed} ==")
         if scenario["policies"]:
             lines.append(report.format_table(scenario["policies"], scenario["paired_differences"],
                                              content["discount"], seconds="max"))
-    for row in content["failed"][:10]:
+    if content["failed"]:
+        lines.append(f"\n{len(content['failed'])} failed episodes (each traceback is in the database's error column):")
+    for row in content["failed"][:20]:
         last = row["error"].strip().splitlines()[-1] if row["error"] else ""
-        lines.append(f"failed: {row['policy']} seed {row['seed']}: {last}")
-    if len(content["failed"]) > 10:
-        lines.append(f"... and {len(content['failed']) - 10} more failed episodes (the database has each traceback)")
+        lines.append(f"failed: {_heading(row['point'])}: {row['policy']} seed {row['seed']}: {last}")
+    if len(content["failed"]) > 20:
+        lines.append(f"... and {len(content['failed']) - 20} more")
     return "\n".join(lines).lstrip("\n")
+
+
+def _heading(point: dict[str, Any]) -> str:
+    """A scenario's name: its fields as TOML writes them (``enable_ask=false``)."""
+    return ", ".join(f"{k}={json.dumps(v)}" for k, v in point.items()) or "the one scenario"
 
 
 def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
@@ -131,11 +153,12 @@ def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fields = content["varying"] or ["n_tables"]
     fig, axes = plt.subplots(2, len(fields), figsize=(5 * len(fields), 7), squeeze=False)
     try:
-        with Store(folder) as store:
+        with Store(folder, create=False) as store:
             rows, order = list(store.rows("ok")), store.listed("policies")
         found = set(r["policy"] for r in rows)
         policies = [p for p in order if p in found] + sorted(found - set(order))
@@ -143,6 +166,8 @@ def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
             value_of = {r["scenario"]: json.dumps(json.loads(r["scenario"])[field]) for r in rows}
             values = [json.loads(v) for v in dict.fromkeys(value_of.values())]
             numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+            if numeric:
+                values.sort()  # a line from left to right, whatever order the episodes were stored in
             labels = values if numeric else [json.dumps(v) for v in values]
             xs = labels if numeric else list(range(len(values)))
             span = (max(xs) - min(xs)) if len(xs) > 1 else 1.0
@@ -165,6 +190,9 @@ def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
                 axes[row][col].set_xlabel(field)
                 if not numeric:
                     axes[row][col].set_xticks(xs, [str(v) for v in labels])
+            if numeric and all(isinstance(v, int) for v in values):
+                for row in (0, 1):
+                    axes[row][col].xaxis.set_major_locator(MaxNLocator(integer=True))
             axes[0][col].set_ylabel("discounted return (mean, 95% CI)")
             axes[1][col].set_ylabel("seconds per decision (mean, log)")
             axes[1][col].set_yscale("log")
