@@ -1,11 +1,12 @@
 """Episodes per second of the sweep machinery beside a bare loop over the same episodes.
 
-    python benchmarks/sweep_overhead.py [--episodes 400] [--workers 2] [--backends processes,ray]
+    python benchmarks/sweep_overhead.py [--episodes 400] [--workers 2] [--backends processes,ray] [--repeats 3]
 
 Cheap policies (random, fcfs) at N=3 make the machinery's own cost visible: task generation,
 the backend's submission and results, and one SQLite transaction per episode. "bare" is
 ``run_episode`` called in a loop in this process; "bare pool" maps it over a process pool of the
-same workers, with no database. The overhead per episode is ``1/rate - 1/bare_rate`` for the
+same workers, with no database. The rows without Ray run in ``--repeats`` interleaved rounds and
+report their best; Ray's row is one run, on a Ray started before timing. The overhead per episode is ``1/rate - 1/bare_rate`` for the
 serial row and ``1/rate - 1/pool_rate`` for the parallel ones, in milliseconds.
 """
 
@@ -58,19 +59,27 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=400)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--backends", default="processes,ray")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved rounds; each row is its best")
     args = parser.parse_args()
     g = grid(args.episodes)
     print(describe())
     print(f"{g.n_tasks} episodes (random and fcfs, N=3), episodes/s (higher is better)\n")
     print("| run | episodes/s | overhead per episode |")
     print("|---|---|---|")
-    serial_bare, pool_bare = bare(g), bare_pool(g, args.workers)
-    print(f"| bare loop, 1 process | {serial_bare:.1f} | - |")
-    print(f"| bare pool.map, {args.workers} processes | {pool_bare:.1f} | - |", flush=True)
-    rate = swept(g, SerialBackend())
-    print(f"| sweep, processes, 1 worker | {rate:.1f} | {1e3 * (1 / rate - 1 / serial_bare):.2f} ms |", flush=True)
+    runs = {"bare": lambda: bare(g), "pool": lambda: bare_pool(g, args.workers),
+            "serial": lambda: swept(g, SerialBackend())}
     if "processes" in args.backends:
-        rate = swept(g, ProcessBackend(args.workers))
+        runs["processes"] = lambda: swept(g, ProcessBackend(args.workers))
+    best = dict.fromkeys(runs, 0.0)
+    for _ in range(args.repeats):  # interleaved rounds, best of each: the machine is shared and noisy
+        for name, run in runs.items():
+            best[name] = max(best[name], run())
+    serial_bare, pool_bare = best["bare"], best["pool"]
+    print(f"| bare loop, 1 process | {serial_bare:.1f} | - |")
+    print(f"| bare pool.map, {args.workers} processes | {pool_bare:.1f} | - |")
+    print(f"| sweep, processes, 1 worker | {best['serial']:.1f} | {1e3 * (1 / best['serial'] - 1 / serial_bare):.2f} ms |")
+    if "processes" in runs:
+        rate = best["processes"]
         print(f"| sweep, processes, {args.workers} workers | {rate:.1f} | "
               f"{1e3 * (1 / rate - 1 / pool_bare):.2f} ms |", flush=True)
     if "ray" in args.backends:
