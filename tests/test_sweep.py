@@ -313,3 +313,26 @@ def test_an_empty_out_and_an_unreachable_ray_address_are_refused_before_any_work
     assert cli.main(["sweep", str(grid), "--out", "x", "--backend", "ray", "--ray-address", "127.0.0.1:1"]) == 2
     assert "nothing answers" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_sweep_like_ctrl_c_and_the_rerun_finishes(tmp_path):
+    path = write_grid(tmp_path / "g.toml", """
+        [scenario]
+        n_tables = [3, 6]
+        [run]
+        policies = ["mtp:horizon=4"]
+        seeds = 8
+    """)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "policies.lab.cli", "sweep", str(path), "--out", str(out), "--workers", "2",
+               "--quiet"]
+    driver = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and driver.poll() is None and not ((out / DB_NAME).exists() and rows(out)):
+        time.sleep(0.2)
+    driver.send_signal(signal.SIGTERM)
+    assert driver.wait(timeout=60) == 130 and "interrupted" in driver.stderr.read()
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)  # no orphan holds the lock
+    assert done.returncode == 0, done.stderr
+    assert len(rows(out)) == 16

@@ -24,9 +24,12 @@ folder, and an evaluation's folder holds only that run's files (:mod:`policies.l
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
+import signal
 import sys
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -439,13 +442,32 @@ def cmd_policies(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (a scheduler's stop, `kill`) ends a command like Ctrl-C, so it stops its workers,
+    keeps its checkpoint and closes its database; the previous handler is restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     commands = {"evaluate": cmd_evaluate, "render": cmd_render, "train": cmd_train, "sweep": cmd_sweep,
                 "report": cmd_report, "policies": cmd_policies}
     try:
-        return commands[args.command](args)
+        with _terminate_as_interrupt():
+            return commands[args.command](args)
     except (UsageError, OutputError) as err:  # OutputError: --out unusable or in use, found before the work
         args.command_parser.print_usage(sys.stderr)
         print(f"restaurant-marl: error: {err}", file=sys.stderr)

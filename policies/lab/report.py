@@ -19,7 +19,7 @@ from restaurant_marl import RestaurantConfig, __version__
 
 from . import evaluate as ev
 
-__all__ = ["SCHEMA", "make_report", "differences", "results_json", "write_csv", "format_table", "plot"]
+__all__ = ["SCHEMA", "make_report", "differences", "versions", "results_json", "write_csv", "format_table", "plot"]
 
 SCHEMA: dict[str, Any] = {
     "version": 1,
@@ -43,7 +43,7 @@ def make_report(config: RestaurantConfig, episodes: int, seed: int, discount: fl
                 params: dict[str, dict[str, Any]], results: list[ev.EpisodeResult], names: list[str]) -> dict:
     """The content of results.json (non-finite numbers still as floats; see :func:`results_json`)."""
     return {"schema": SCHEMA, "config": config.to_dict(), "episodes": episodes, "seed": seed,
-            "discount": discount, "policy_parameters": params, "versions": _versions(),
+            "discount": discount, "policy_parameters": params, "versions": versions(),
             "policies": ev.aggregate(results), "paired_differences": differences(results, names)}
 
 
@@ -53,7 +53,7 @@ def differences(results: list[ev.EpisodeResult], names: list[str]) -> dict[str, 
             for k, a in enumerate(names) for b in names[k + 1:]}
 
 
-def _versions() -> dict[str, str]:
+def versions() -> dict[str, str]:
     import gymnasium
     import numpy
     import pettingzoo

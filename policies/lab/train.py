@@ -322,7 +322,7 @@ def train(run: TrainRun) -> dict[str, Any]:
                "discount": run.discount, "algorithm": "MaskablePPO", "hyperparameters": hp,
                "training_seconds": trained, "validation_seeds": [seeds[0], len(seeds)], "learning_curve": curve,
                "validation_baselines": lines, "held_out_seeds": [0, run.episodes],
-               "versions": {**report._versions(), "torch": torch.__version__}}
+               "versions": {**report.versions(), "torch": torch.__version__}}
     write_all(run.out, {
         "learning_curve.png": lambda path: _plot(path, curve, lines),
         "train.json": lambda path: path.write_text(report.results_json(content), encoding="utf-8"),
