@@ -31,6 +31,12 @@ step returns its reset observation and info, and its last ones are in ``info["fi
 Arrays over the batch, each with Gymnasium's ``_key`` mask: ``action_mask``, ``ticks``, ``tick``,
 ``tick_rewards``, ``reading``, ``illegal``, ``table_rewards``. ``action_masks()`` gives the mask
 as bool (B, n_actions).
+
+### Arguments
+``num_envs``, ``include_belief``, ``obs_mode``, ``autoreset_mode``, ``config`` (a
+``RestaurantConfig``) and any ``RestaurantConfig`` field as a keyword. No rendering (render one
+env with RobotEnv). ``step`` before ``reset`` raises ``ResetNeeded``, after ``close``
+``ClosedEnvironmentError``.
 """
 
 from __future__ import annotations
