@@ -40,6 +40,15 @@ def sidecar_path(model: Path) -> Path:
     return model.with_suffix(".json")
 
 
+def _is_model_archive(path: Path) -> bool:
+    """A zip holding SB3's ``data`` entry (read without torch)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return "data" in archive.namelist()
+    except (zipfile.BadZipFile, OSError):
+        return False
+
+
 def _sidecar_problem(meta: Any) -> str | None:
     """What is wrong with a model.json's content, or None."""
     if not isinstance(meta, dict):
@@ -81,7 +90,7 @@ class SB3Policy(Policy):
     def _sidecar(self, config: RestaurantConfig) -> dict[str, Any]:
         """The sidecar's observation settings, checked against ``config``; the zip checked to be a
         saved model (without importing torch: its ``data`` entry)."""
-        if not zipfile.is_zipfile(self.path) or "data" not in zipfile.ZipFile(self.path).namelist():
+        if not _is_model_archive(self.path):
             fail(self.name, "path", str(self.path), "a model.zip saved by `restaurant-marl train` (this file is not "
                  "a Stable-Baselines3 model archive)")
         side = sidecar_path(self.path)
