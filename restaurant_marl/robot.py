@@ -16,10 +16,14 @@ def manhattan(a: Cell, b: Cell) -> int:
     return abs(a[0] - b[0]) + abs(a[1] - b[1])
 
 
+def _thirds(distance, dist_max: int):
+    """``ceil(3 * distance / dist_max)`` in integers (M6), for an int or an int array."""
+    return -((-3 * distance) // dist_max)
+
+
 def goto_duration(config: RestaurantConfig, robot: Cell, target: Cell) -> int:
     """Ticks of a GOTO: clamp(ceil(3 * dist / dist_max), 1, 3), in integers (M6)."""
-    ceil = -((-3 * manhattan(robot, target)) // config.dist_max)
-    return min(3, max(1, ceil))
+    return min(3, max(1, _thirds(manhattan(robot, target), config.dist_max)))
 
 
 def goto_reward(robot: Cell, target: Cell) -> float:
@@ -29,8 +33,7 @@ def goto_reward(robot: Cell, target: Cell) -> float:
 
 def goto_durations(config: RestaurantConfig, robots: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """:func:`goto_duration` for arrays of cells (..., 2): the same integers, for the batched env."""
-    distance = np.abs(robots - targets).sum(axis=-1)
-    return np.clip(-((-3 * distance) // config.dist_max), 1, 3)
+    return np.clip(_thirds(np.abs(robots - targets).sum(axis=-1), config.dist_max), 1, 3)
 
 
 def goto_rewards(robots: np.ndarray, targets: np.ndarray) -> np.ndarray:

@@ -29,6 +29,20 @@ def rows(folder: Path) -> list[tuple]:
         return sorted(db.execute(f"SELECT {RESULT_COLUMNS} FROM episodes"))
 
 
+def sweep_command(grid: Path, out: Path) -> list[str]:
+    """The sweep command line run as its own process (for tests that signal it)."""
+    return [sys.executable, "-m", "policies.lab.cli", "sweep", str(grid), "--out", str(out), "--workers", "2", "--quiet"]
+
+
+def wait_for_rows(driver: subprocess.Popen, out: Path, at_least: int, timeout: float = 120) -> None:
+    """Until the running sweep has stored ``at_least`` rows (or ended, or the timeout passed)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline and driver.poll() is None:
+        if (out / DB_NAME).exists() and len(rows(out)) >= at_least:
+            return
+        time.sleep(0.2)
+
+
 def write_grid(path: Path, text: str) -> Path:
     path.write_text(textwrap.dedent(text))
     return path
@@ -158,14 +172,9 @@ def test_a_driver_killed_midway_and_rerun_ends_with_one_row_per_task(tmp_path):
         seeds = 12
     """)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "policies.lab.cli", "sweep", str(path), "--out", str(out), "--workers", "2",
-               "--quiet"]
+    command = sweep_command(path, out)
     driver = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and driver.poll() is None:
-        time.sleep(0.2)
-        if (out / DB_NAME).exists() and len(rows(out)) >= 10:
-            break
+    wait_for_rows(driver, out, 10)
     assert driver.poll() is None, "the sweep ended before it could be killed: make the grid bigger"
     os.kill(driver.pid, signal.SIGKILL)  # the driver alone, mid-sweep: its workers notice and exit
     driver.wait()
@@ -178,7 +187,7 @@ def test_a_driver_killed_midway_and_rerun_ends_with_one_row_per_task(tmp_path):
     final = rows(out)
     assert len(final) == 48 and len({r[:3] for r in final}) == 48 and all(r[3] == "ok" for r in final)
     fresh = tmp_path / "fresh"
-    subprocess.run([*command[:6], str(fresh), *command[7:]], check=True, capture_output=True, timeout=600)
+    subprocess.run(sweep_command(path, fresh), check=True, capture_output=True, timeout=600)
     assert rows(fresh) == final  # nothing lost, nothing run twice: the same rows as an uninterrupted sweep
 
 
@@ -325,12 +334,9 @@ def test_sigterm_stops_a_sweep_like_ctrl_c_and_the_rerun_finishes(tmp_path):
         seeds = 8
     """)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "policies.lab.cli", "sweep", str(path), "--out", str(out), "--workers", "2",
-               "--quiet"]
+    command = sweep_command(path, out)
     driver = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and driver.poll() is None and not ((out / DB_NAME).exists() and rows(out)):
-        time.sleep(0.2)
+    wait_for_rows(driver, out, 1)
     driver.send_signal(signal.SIGTERM)
     assert driver.wait(timeout=60) == 130 and "interrupted" in driver.stderr.read()
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)  # no orphan holds the lock

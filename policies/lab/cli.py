@@ -183,11 +183,8 @@ def _config_args(p: argparse.ArgumentParser) -> None:
 def _validated_evaluate(args: argparse.Namespace) -> EvaluateRun:
     _at_least("--episodes", args.episodes, 1)
     _at_least("--seed", args.seed, 0)
-    if args.workers is None:
-        args.workers = _usable_cores()
-    _at_least("--workers", args.workers, 1)
-    if not 0 < args.discount <= 1:
-        raise UsageError(f"--discount {args.discount} must be in (0, 1]")
+    _workers(args)
+    _discount(args)
     if args.time_budget is not None and not 0 < args.time_budget < math.inf:
         raise UsageError(f"--time-budget {args.time_budget} must be a number of seconds > 0")
     config = _config(args)
@@ -204,13 +201,9 @@ def _validated_train(args: argparse.Namespace):
     for flag, value, minimum in (("--steps", args.steps, 1), ("--seed", args.seed, 0), ("--episodes", args.episodes, 2),
                                  ("--evaluations", args.evaluations, 1)):
         _at_least(flag, value, minimum)
-    if args.workers is None:
-        args.workers = _usable_cores()
-    _at_least("--workers", args.workers, 1)
-    if not 0 < args.discount <= 1:
-        raise UsageError(f"--discount {args.discount} must be in (0, 1]")
-    if not args.out.strip():
-        raise UsageError("--out is empty: give the output folder")
+    _workers(args)
+    _discount(args)
+    _out(args)
     config = _config(args)
     try:
         from . import train
@@ -248,6 +241,23 @@ def _validated_render(args: argparse.Namespace) -> RenderRun:
 def _at_least(flag: str, value: int, minimum: int) -> None:
     if value < minimum:
         raise UsageError(f"{flag} {value} must be >= {minimum}")
+
+
+def _workers(args: argparse.Namespace) -> None:
+    """``--workers``: the usable cores when not given, at least 1."""
+    if args.workers is None:
+        args.workers = _usable_cores()
+    _at_least("--workers", args.workers, 1)
+
+
+def _discount(args: argparse.Namespace) -> None:
+    if not 0 < args.discount <= 1:
+        raise UsageError(f"--discount {args.discount} must be in (0, 1]")
+
+
+def _out(args: argparse.Namespace) -> None:
+    if not args.out.strip():
+        raise UsageError("--out is empty: give the output folder")
 
 
 def _horizon(horizon: int | None) -> None:
@@ -365,15 +375,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .grid import GridError, load_grid
     from .sweep import run_sweep
 
-    if args.workers is None:
-        args.workers = _usable_cores()
-    _at_least("--workers", args.workers, 1)
+    _workers(args)
     try:
         grid = load_grid(args.grid)
     except GridError as err:
         raise UsageError(str(err)) from None
-    if not args.out.strip():
-        raise UsageError("--out is empty: give the output folder")
+    _out(args)
     backend = _backend(args)
     folder = prepare_output_dir(Path(args.out), ("results.sqlite", "report.png"))
     with OutputLock(folder):
@@ -397,7 +404,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise UsageError(str(err)) from None
     print(format_report(content))
     if content["episodes"]:
-        written = write_all(folder, {"report.png": lambda path: plot_report(path, content, folder)})
+        written = write_all(folder, {"report.png": lambda path: plot_report(path, content)})
         print(f"wrote {', '.join(str(folder / name) for name in written)}")
     return 0
 

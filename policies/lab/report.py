@@ -49,7 +49,8 @@ def make_report(config: RestaurantConfig, episodes: int, seed: int, discount: fl
 
 def differences(results: list[ev.EpisodeResult], names: list[str]) -> dict[str, Any]:
     """Every later-named policy against every earlier one (baselines first), on the same seeds."""
-    return {f"{b} - {a}": ev.paired_difference(results, b, a)
+    rows = [r.row() for r in results]  # once, not once per pair
+    return {f"{b} - {a}": ev.paired_difference(rows, b, a)
             for k, a in enumerate(names) for b in names[k + 1:]}
 
 

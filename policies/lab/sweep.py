@@ -23,7 +23,6 @@ from . import evaluate as ev
 from . import report
 from .backends import Outcome
 from .grid import Grid
-from .stats import summary
 from .store import Store, scenario_key
 
 __all__ = ["sweep_tasks", "run_sweep", "load_report", "format_report", "plot_report"]
@@ -99,7 +98,7 @@ def load_report(folder: Path) -> dict[str, Any]:
                           "best": best, "paired_differences": diffs,
                           "failed": sum(1 for r in failed if r["scenario"] == key)})
     points = {s["key"]: s["point"] for s in scenarios}
-    return {"discount": discount, "varying": varying, "scenarios": scenarios, "episodes": len(ok),
+    return {"discount": discount, "varying": varying, "scenarios": scenarios, "episodes": len(ok), "rows": ok,
             "failed": [{"point": points.get(r["scenario"], {}), **{k: r[k] for k in ("policy", "seed", "error")}}
                        for r in failed]}
 
@@ -147,9 +146,10 @@ def _heading(point: dict[str, Any]) -> str:
     return ", ".join(f"{k}={json.dumps(v)}" for k, v in point.items()) or "the one scenario"
 
 
-def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
+def plot_report(path: Path, content: dict[str, Any]) -> None:
     """report.png: per swept field, each policy's mean return (95% CI) and seconds per decision
-    (log axis) against the field's values, episodes pooled over the other fields."""
+    (log axis) against the field's values, episodes pooled over the other fields (``summarize``
+    of those rows, as the tables)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -158,10 +158,8 @@ def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
     fields = content["varying"] or ["n_tables"]
     fig, axes = plt.subplots(2, len(fields), figsize=(5 * len(fields), 7), squeeze=False)
     try:
-        with Store(folder, create=False) as store:
-            rows, order = list(store.rows("ok")), store.listed("policies")
-        found = set(r["policy"] for r in rows)
-        policies = [p for p in order if p in found] + sorted(found - set(order))
+        rows = content["rows"]  # in the grids' order, policies too
+        policies = list(dict.fromkeys(r["policy"] for r in rows))
         for col, field in enumerate(fields):
             value_of = {r["scenario"]: json.dumps(json.loads(r["scenario"])[field]) for r in rows}
             values = [json.loads(v) for v in dict.fromkeys(value_of.values())]
@@ -178,12 +176,16 @@ def plot_report(path: Path, content: dict[str, Any], folder: Path) -> None:
                 for value in values:
                     text = json.dumps(value)
                     mine = [r for r in rows if r["policy"] == policy and value_of[r["scenario"]] == text]
-                    stats = summary([r["discounted_return"] for r in mine])
-                    means.append(stats["mean"])
-                    errs.append(0.0 if not mine or math.isnan(stats["ci95"][0]) else stats["mean"] - stats["ci95"][0])
-                    decisions = sum(r["decisions"] for r in mine)
-                    secs.append(sum(r["mean_decision_seconds"] * r["decisions"] for r in mine) / decisions
-                                if decisions else math.nan)
+                    stats = ev.summarize(mine).get(policy)
+                    if stats is None:  # this policy has no episode at this value
+                        means.append(math.nan)
+                        errs.append(0.0)
+                        secs.append(math.nan)
+                        continue
+                    ret = stats["discounted_return"]
+                    means.append(ret["mean"])
+                    errs.append(0.0 if math.isnan(ret["ci95"][0]) else ret["mean"] - ret["ci95"][0])
+                    secs.append(stats["decision_seconds"]["mean"])
                 axes[0][col].errorbar(at, means, yerr=errs, marker="o", capsize=4, label=policy)
                 axes[1][col].plot(at, secs, marker="o", label=policy)
             for row in (0, 1):
