@@ -103,7 +103,7 @@ def test_sb3_policy_refuses_another_restaurant(trained):
         policies.make("sb3", RestaurantConfig(n_tables=2), path=str(trained / "model.zip"))
 
 
-def test_semi_markov_gae_discounts_each_step_by_its_ticks():
+def test_M7_semi_markov_gae_discounts_each_step_by_its_ticks():
     """With lambda = 1 and zero values, the value targets are the per-tick discounted returns (M7)."""
     pytest.importorskip("sb3_contrib")
     import gymnasium
@@ -127,7 +127,7 @@ def test_semi_markov_gae_discounts_each_step_by_its_ticks():
     np.testing.assert_allclose(buffer.returns[:, 0], expected, rtol=1e-6)
 
 
-def test_training_env_rewards_and_seeds():
+def test_M7_training_env_rewards_and_seeds():
     """Rewards are each decision's ticks discounted from its first (M7), same-step autoreset as SB3
     expects; training seeds avoid evaluation's. Checked against RobotEnv replaying each env."""
     pytest.importorskip("sb3_contrib")

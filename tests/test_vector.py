@@ -36,7 +36,7 @@ def assert_same_observation(scalar, batched, i):
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
-def test_env_i_replays_the_scalar_env_seeded_s_plus_i(name):
+def test_E2_env_i_replays_the_scalar_env_seeded_s_plus_i(name):
     """E2 + every rule: the same seed, the same draws, the same trajectory, bit for bit, through
     illegal actions (M15 penalize), GOTOs of 1-3 ticks (M6) and next-step autoresets."""
     kw, b, seed = CONFIGS[name], 6, 40
@@ -87,7 +87,7 @@ class Scripted:
 
 
 @pytest.mark.parametrize("kw", [{}, {"enable_ask": True}, {"arrival_prob": 0.3, "n_tables": 2}])
-def test_injected_draws_give_the_coordinators_trajectory(kw):
+def test_M3_M8_M13_M14_injected_draws_give_the_coordinators_trajectory(kw):
     """Given the same draws, each env of a batch follows the coordinator exactly (M3, M8, M13, M14);
     the envs of the batch draw from their own scripts, independently."""
     config = RestaurantConfig(**kw)
@@ -122,7 +122,7 @@ def test_injected_draws_give_the_coordinators_trajectory(kw):
 
 
 @pytest.mark.parametrize("kw", [{}, {"n_tables": 5}, {"enable_ask": True}])
-def test_noop_only_returns_equal_the_scalar_envs_for_every_seed(kw):
+def test_M7_noop_only_returns_equal_the_scalar_envs_for_every_seed(kw):
     """NOOP play has no randomness after reset: every env's discounted return equals the scalar one."""
     b, gamma = 40, 0.95
     venv = make_vec(b, **kw)
@@ -198,7 +198,7 @@ def test_bad_action_arrays_are_refused(actions):
         venv.step(actions)
 
 
-def test_illegal_actions_follow_m15():
+def test_M15_illegal_actions_follow_the_rule():
     """M15 penalize (the env's default): NOOP plus illegal_reward; raise: the scalar message, with the env."""
     venv = make_vec(2)
     venv.reset(seed=0)
@@ -244,7 +244,7 @@ def test_rule_rows_are_the_table_models_transitions():
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31), n_tables=st.integers(1, 5), ask=st.booleans(),
        arrival=st.sampled_from([0.0, 0.2]))
-def test_property_states_stay_in_the_spec_and_beliefs_sum_to_one(seed, n_tables, ask, arrival):
+def test_M2_B1_property_states_stay_in_the_spec_and_beliefs_sum_to_one(seed, n_tables, ask, arrival):
     """Invariants (M2, B1): observations inside the space, sat in [0, sat_max], beliefs sum to 1."""
     venv = WaitingTablesVectorEnv(8, include_belief=True, n_tables=n_tables, enable_ask=ask, arrival_prob=arrival)
     obs, info = venv.reset(seed=seed)
@@ -322,7 +322,7 @@ def test_the_batch_simulator_refuses_a_step_of_an_env_never_reset_and_bad_sizes(
         BatchSimulator(RestaurantConfig(n_tables=10_000, grid=(101, 101)), 100_000)
 
 
-def test_travel_in_arrays_is_the_scalar_rule():
+def test_M6_M11_travel_in_arrays_is_the_scalar_rule():
     """M6 and M11's trip: robot.goto_durations / goto_rewards equal goto_duration / goto_reward."""
     from restaurant_marl.robot import goto_duration, goto_durations, goto_reward, goto_rewards
 
